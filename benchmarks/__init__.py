@@ -1,0 +1,1 @@
+"""The command line, suites, load-ratio families, the runner, the results store, metrics."""

@@ -1,0 +1,332 @@
+"""The grasp model: an immutable :class:`Grasp`, stored as arrays over its contacts.
+
+Everything is in SI units (m, N, N·m). ``p_i`` is the force contact i applies to the object,
+``n_i`` the unit normal pointing into the object. The file format lives in
+:mod:`gfobench.problems.io`; this module knows nothing of files.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import dataclass, field, replace
+from functools import cached_property
+
+import numpy as np
+
+from . import equilibrium as eq
+from .contacts import COMPONENTS, CONSTRAINTS, FRICTIONLESS, MODEL_CODES, MODELS, SOFT
+
+
+def _frozen(values, shape=None, dtype=float) -> np.ndarray:
+    array = np.array(values, dtype=dtype)
+    if shape is not None:
+        array = array.reshape(shape)
+    array.setflags(write=False)
+    return array
+
+
+@dataclass(frozen=True, eq=False)
+class Hand:
+    """The hand's kinematics and inertias (always SI, never unit-converted).
+
+    Attributes
+    ----------
+    jacobian : (len(t), q) hand Jacobian J in the world frame, rows in t's order.
+    joint_inertia : (q, q) M_h, or None (identity).
+    object_inertia : (6, 6) M_o, or None (identity).
+    """
+
+    jacobian: np.ndarray
+    joint_inertia: np.ndarray | None = None
+    object_inertia: np.ndarray | None = None
+
+    def __post_init__(self):
+        object.__setattr__(self, "jacobian", _frozen(self.jacobian))
+        for name in ("joint_inertia", "object_inertia"):
+            value = getattr(self, name)
+            if value is not None:
+                object.__setattr__(self, name, _frozen(value))
+
+    @property
+    def M_h(self) -> np.ndarray:
+        """Joint inertia (q, q), identity when not given."""
+        q = self.jacobian.shape[1]
+        return np.eye(q) if self.joint_inertia is None else np.asarray(self.joint_inertia)
+
+    @property
+    def M_o(self) -> np.ndarray:
+        """Object inertia (6, 6), identity when not given."""
+        return np.eye(6) if self.object_inertia is None else np.asarray(self.object_inertia)
+
+
+@dataclass(frozen=True)
+class Contact:
+    """One contact, as a read-only view of a :class:`Grasp` (SI units)."""
+
+    position: tuple[float, float, float]
+    normal: tuple[float, float, float]
+    model: str
+    mu: float | None
+    fmin: float
+    fmax: float
+    weights: tuple[float, ...]
+    torsion_coefficient: float | None = None
+
+
+@dataclass(frozen=True, eq=False)
+class Grasp:
+    """A grasp and the wrench acting on its object.
+
+    Attributes (n contacts, arrays read-only)
+    -----------------------------------------
+    name : instance name.
+    positions : (n, 3) contact points c_i [m].
+    normals : (n, 3) unit inward normals n_i.
+    models : (n,) int model codes (0 hard, 1 soft, 2 frictionless).
+    mu : (n,) friction coefficients (NaN for frictionless contacts).
+    fmin, fmax : (n,) minimum normal force and maximum force [N].
+    weights : (n, 3) cost weights ω_ij (NaN past a model's constraint count).
+    torsion : (n,) torsion coefficients μ_τ [m] (NaN unless soft).
+    reference_point : (3,) o [m].
+    external_wrench : (6,) w about o [N, N·m].
+    hand : optional :class:`Hand`.
+    """
+
+    name: str
+    positions: np.ndarray
+    normals: np.ndarray
+    models: np.ndarray
+    mu: np.ndarray
+    fmin: np.ndarray
+    fmax: np.ndarray
+    weights: np.ndarray
+    torsion: np.ndarray
+    reference_point: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    external_wrench: np.ndarray = field(default_factory=lambda: np.zeros(6))
+    hand: Hand | None = None
+
+    def __post_init__(self):
+        n = len(self.models)
+        set_ = object.__setattr__
+        set_(self, "positions", _frozen(self.positions, (n, 3)))
+        set_(self, "normals", _frozen(self.normals, (n, 3)))
+        set_(self, "models", _frozen(self.models, (n,), np.int64))
+        for name in ("mu", "fmin", "fmax", "torsion"):
+            set_(self, name, _frozen(getattr(self, name), (n,)))
+        set_(self, "weights", _frozen(self.weights, (n, 3)))
+        set_(self, "reference_point", _frozen(self.reference_point, (3,)))
+        set_(self, "external_wrench", _frozen(self.external_wrench, (6,)))
+
+    # -- construction -------------------------------------------------------------------
+    @classmethod
+    def from_contacts(
+        cls,
+        name: str,
+        contacts: list[Contact] | tuple[Contact, ...],
+        reference_point=(0.0, 0.0, 0.0),
+        external_wrench=(0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
+        hand: Hand | None = None,
+    ) -> Grasp:
+        """Build a grasp from :class:`Contact` records (SI units)."""
+        n = len(contacts)
+        weights = np.full((n, 3), np.nan)
+        for i, c in enumerate(contacts):
+            weights[i, : len(c.weights)] = c.weights
+        return cls(
+            name=name,
+            positions=[c.position for c in contacts],
+            normals=[c.normal for c in contacts],
+            models=[MODEL_CODES[c.model] for c in contacts],
+            mu=[np.nan if c.mu is None else c.mu for c in contacts],
+            fmin=[c.fmin for c in contacts],
+            fmax=[c.fmax for c in contacts],
+            weights=weights,
+            torsion=[
+                np.nan if c.torsion_coefficient is None else c.torsion_coefficient
+                for c in contacts
+            ],
+            reference_point=reference_point,
+            external_wrench=external_wrench,
+            hand=hand,
+        )
+
+    def with_wrench(self, external_wrench, name: str | None = None) -> Grasp:
+        """The same grasp under another external wrench (6,) [N, N·m]."""
+        return replace(self, external_wrench=external_wrench, name=name or self.name)
+
+    # -- views --------------------------------------------------------------------------
+    @property
+    def n_contacts(self) -> int:
+        return len(self.models)
+
+    @property
+    def contacts(self) -> tuple[Contact, ...]:
+        """Per-contact views (SI units)."""
+        out = []
+        for i in range(self.n_contacts):
+            code = int(self.models[i])
+            out.append(
+                Contact(
+                    position=tuple(map(float, self.positions[i])),
+                    normal=tuple(map(float, self.normals[i])),
+                    model=MODELS[code],
+                    mu=None if code == FRICTIONLESS else float(self.mu[i]),
+                    fmin=float(self.fmin[i]),
+                    fmax=float(self.fmax[i]),
+                    weights=tuple(map(float, self.weights[i, : CONSTRAINTS[code]])),
+                    torsion_coefficient=float(self.torsion[i]) if code == SOFT else None,
+                )
+            )
+        return tuple(out)
+
+    @property
+    def model_names(self) -> set[str]:
+        """The contact models present in the grasp."""
+        return {MODELS[int(c)] for c in np.unique(self.models)}
+
+    @cached_property
+    def offsets(self) -> np.ndarray:
+        """(n + 1,) start index of each contact in t; ``offsets[-1]`` is len(t)."""
+        return eq.contact_offsets(self.models)
+
+    @property
+    def size(self) -> int:
+        """len(t)."""
+        return int(self.offsets[-1])
+
+    @cached_property
+    def G(self) -> np.ndarray:
+        """Grasp matrix (6, len(t)) about the reference point."""
+        return eq.grasp_matrix(self.positions, self.normals, self.models, self.reference_point)
+
+    @cached_property
+    def length(self) -> float:
+        """The grasp's length L [m] (torque rows are divided by it for residuals)."""
+        return float(eq.grasp_length(self.positions, self.reference_point))
+
+    @cached_property
+    def scale(self) -> np.ndarray:
+        """Row scaling (6,): ones for forces, 1/L for torques."""
+        return eq.wrench_scale(self.length)
+
+    @property
+    def G_scaled(self) -> np.ndarray:
+        """G with its torque rows divided by L."""
+        return self.G * self.scale[:, None]
+
+    @cached_property
+    def equilibrium(self) -> Equilibrium:
+        """The row-reduced equilibrium system (see :class:`Equilibrium`)."""
+        rank, Gr, wr, t_p, residual, u_out, T = eq.reduce_equilibrium(
+            self.G, self.external_wrench, self.scale
+        )
+        return Equilibrium(int(rank), Gr, wr, t_p, float(residual), u_out, T)
+
+    def components(self, t: np.ndarray) -> list[np.ndarray]:
+        """Split t (len(t),) into per-contact arrays."""
+        o = self.offsets
+        return [np.asarray(t[o[i] : o[i + 1]]) for i in range(self.n_contacts)]
+
+    def contact_forces(self, t: np.ndarray) -> list[list[float]]:
+        """The output form of t: per contact the force vector (3 numbers; λn for a
+        frictionless contact), a soft contact a 4th, the torsion [N, N·m]."""
+        out = []
+        for i, x in enumerate(self.components(t)):
+            if self.models[i] == FRICTIONLESS:
+                out.append([float(v) for v in x[0] * self.normals[i]])
+            else:
+                out.append([float(v) for v in x])
+        return out
+
+    def t_from_contact_forces(self, forces) -> np.ndarray:
+        """Inverse of :meth:`contact_forces` (a frictionless contact's λ = n·f)."""
+        parts = []
+        for i, f in enumerate(forces):
+            f = np.asarray(f, dtype=float)
+            if self.models[i] == FRICTIONLESS:
+                parts.append(np.array([f @ self.normals[i]]))
+            else:
+                parts.append(f)
+        return np.concatenate(parts)
+
+    # -- identity -----------------------------------------------------------------------
+    def _content(self) -> dict:
+        def clean(a):
+            return [None if np.isnan(v) else float(v) for v in np.ravel(a)]
+
+        hand = None
+        if self.hand is not None:
+            hand = {
+                k: None if v is None else np.asarray(v).tolist()
+                for k, v in vars(self.hand).items()
+            }
+        return {
+            "positions": clean(self.positions),
+            "normals": clean(self.normals),
+            "models": self.models.tolist(),
+            "mu": clean(self.mu),
+            "fmin": clean(self.fmin),
+            "fmax": clean(self.fmax),
+            "weights": clean(self.weights),
+            "torsion": clean(self.torsion),
+            "reference_point": clean(self.reference_point),
+            "external_wrench": clean(self.external_wrench),
+            "hand": hand,
+        }
+
+    @cached_property
+    def content_hash(self) -> str:
+        """SHA-256 (16 hex digits) of the grasp's content (not its name): results key."""
+        text = json.dumps(self._content(), sort_keys=True, separators=(",", ":"))
+        return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+    def __eq__(self, other) -> bool:
+        return (
+            isinstance(other, Grasp)
+            and self.name == other.name
+            and self._content() == other._content()
+        )
+
+    def __hash__(self) -> int:
+        return hash((self.name, self.content_hash))
+
+
+@dataclass(frozen=True, eq=False)
+class Equilibrium:
+    """The row-reduced equilibrium of a grasp (see :func:`equilibrium.reduce_equilibrium`).
+
+    Attributes
+    ----------
+    rank : rank of the scaled G.
+    Gr : (rank, len(t)) orthonormal rows with ker Gr = ker G.
+    wr : (rank,) with G t + w = 0 ⇔ Gr t + wr = 0 when w ∈ range(G).
+    t_p : (len(t),) least-norm particular solution.
+    range_residual : scaled distance of w from range(G), relative to 1 + ‖w‖.
+    u_out : (6,) certificate multiplier for a wrench outside range(G).
+    multiplier_map : (6, rank) maps multipliers y of the rows Gr t + wr to u = T y.
+    """
+
+    rank: int
+    Gr: np.ndarray
+    wr: np.ndarray
+    t_p: np.ndarray
+    range_residual: float
+    u_out: np.ndarray
+    multiplier_map: np.ndarray
+
+    @property
+    def in_range(self) -> bool:
+        """w ∈ range(G) (scaled, within :data:`equilibrium.RANGE_TOL`)."""
+        return self.range_residual <= eq.RANGE_TOL
+
+    @cached_property
+    def A(self) -> np.ndarray:
+        """(len(t), len(t) − rank) orthonormal basis of ker G (may have zero columns).
+
+        Dense: for analysis and tests, never for a solver's inner loop."""
+        m = self.Gr.shape[1]
+        if self.rank == 0:
+            return np.eye(m)
+        Q, _ = np.linalg.qr(self.Gr.T, mode="complete")
+        return Q[:, self.rank :]

@@ -1,0 +1,73 @@
+"""The registry of solver ids: ``formulation:backend`` → the class implementing it.
+
+Adding a solver is one module and one line here. Modules are imported on first use, so a
+missing backend only affects its own ids.
+"""
+
+from __future__ import annotations
+
+import importlib
+
+from .base import Solver
+
+#: id → (module in gfobench.solvers, class name, fixed constructor options)
+REGISTRY: dict[str, tuple[str, str, dict]] = {
+    "barrier:newton": ("newton", "BarrierNewton", {}),
+    "barrier:newton-phase1": ("newton", "BarrierNewtonPhase1", {}),
+    "barrier:clarabel": ("cvxpy_socp", "CvxpyBarrier", {"backend": "clarabel"}),
+    "barrier:ecos": ("cvxpy_socp", "CvxpyBarrier", {"backend": "ecos"}),
+    "barrier:scs": ("cvxpy_socp", "CvxpyBarrier", {"backend": "scs"}),
+    "margin:clarabel": ("cvxpy_socp", "CvxpyMargin", {"backend": "clarabel"}),
+    "margin:ecos": ("cvxpy_socp", "CvxpyMargin", {"backend": "ecos"}),
+    "margin:scs": ("cvxpy_socp", "CvxpyMargin", {"backend": "scs"}),
+    "barrier:clarabel-direct": ("clarabel_direct", "ClarabelBarrier", {}),
+    "margin:clarabel-direct": ("clarabel_direct", "ClarabelMargin", {}),
+    "barrier:ipopt": ("ipopt", "IpoptBarrier", {}),
+    "margin:ipopt": ("ipopt", "IpoptMargin", {}),
+    "pyramid-lp:highs": ("pyramid_lp", "PyramidLP", {"backend": "highs"}),
+    "pyramid-lp:clarabel": ("pyramid_lp", "PyramidLP", {"backend": "clarabel"}),
+    **{
+        f"pyramid-qp:{name}": ("pyramid_qp", "PyramidQP", {"backend": name})
+        for name in ("osqp", "proxqp", "piqp", "daqp", "quadprog", "clarabel", "highs")
+    },
+}
+
+
+class UnknownSolver(LookupError):
+    """An id that is not registered, or whose backend is not installed."""
+
+
+def solver_class(solver_id: str) -> type[Solver]:
+    """The class behind ``solver_id`` (imports its module)."""
+    if solver_id not in REGISTRY:
+        raise UnknownSolver(
+            f"unknown solver {solver_id!r}; available: {', '.join(available())}"
+        )
+    module, name, _ = REGISTRY[solver_id]
+    return getattr(importlib.import_module(f"gfobench.solvers.{module}"), name)
+
+
+def get(solver_id: str, **options) -> Solver:
+    """A solver instance for ``solver_id`` with ``options`` (recorded in every result)."""
+    cls = solver_class(solver_id)
+    fixed = REGISTRY[solver_id][2]
+    solver = cls(**fixed, **options)
+    if cls.backend_version(**fixed) is None:
+        raise UnknownSolver(
+            f"solver {solver_id!r} is not installed; available: {', '.join(available())}"
+        )
+    return solver
+
+
+def installed(solver_id: str) -> bool:
+    """Whether ``solver_id``'s module imports and its backend is present."""
+    try:
+        cls = solver_class(solver_id)
+    except ImportError:
+        return False
+    return cls.backend_version(**REGISTRY[solver_id][2]) is not None
+
+
+def available() -> list[str]:
+    """Every registered id whose backend is installed, in registry order."""
+    return [solver_id for solver_id in REGISTRY if installed(solver_id)]
