@@ -15,7 +15,7 @@ from functools import cached_property
 import numpy as np
 
 from . import equilibrium as eq
-from .contacts import COMPONENTS, CONSTRAINTS, FRICTIONLESS, MODEL_CODES, MODELS, SOFT
+from .contacts import CONSTRAINTS, FRICTIONLESS, MODEL_CODES, MODELS, SOFT
 
 
 def _frozen(values, shape=None, dtype=float) -> np.ndarray:
