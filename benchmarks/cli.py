@@ -20,7 +20,7 @@ app = typer.Typer(
 )
 
 #: modules of gfobench.benchmarks that add commands, in help order
-COMMAND_MODULES = ("cli_problems", "cli_solve", "cli_run")
+COMMAND_MODULES = ("cli_problems", "cli_solve", "cli_run", "cli_report")
 
 for _name in COMMAND_MODULES:
     try:
