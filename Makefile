@@ -20,9 +20,14 @@ test: install
 lint: install
 	$(BIN)/ruff check .
 
+# each `make bench` is a new run; RUN=results/runs/NAME resumes or re-reports one
+ifndef RUN
+RUN := results/runs/bench-$(shell date +%Y%m%d-%H%M%S)
+endif
+
 bench: install
-	$(BIN)/gfobench run --suite default --out results/runs/bench
-	$(BIN)/gfobench report results/runs/bench -o results/runs/bench/report
+	$(BIN)/gfobench run --suite default --out $(RUN)
+	$(BIN)/gfobench report $(RUN) -o $(RUN)/report
 
 clean:
 	rm -rf $(VENV) build results/runs
