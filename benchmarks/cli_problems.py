@@ -1,0 +1,194 @@
+"""The problem commands of the command line: ``instances`` (and ``instances export``),
+``validate`` and ``analyze``.
+
+Bad input (a faulty file, an unknown instance or family name, an unwritable output path)
+prints one line per fault on stderr and exits with code 2, never a traceback. The problem
+modules are imported inside the commands, so ``gfobench --help`` stays fast.
+"""
+
+from __future__ import annotations
+
+import inspect
+import json
+import os
+from typing import Annotated, NoReturn
+
+import typer
+
+#: family members listed by ``instances --family F``
+EXAMPLE_MEMBERS = 5
+
+
+def _help(doc: str) -> str:
+    """A docstring as help text: paragraphs kept, line breaks inside them removed."""
+    return "\n\n".join(" ".join(p.split()) for p in inspect.cleandoc(doc).split("\n\n"))
+
+
+def _refuse(faults: list[str]) -> NoReturn:
+    """Print one line per fault on stderr and exit with code 2."""
+    for line in faults:
+        typer.echo(" ".join(str(line).split()), err=True)
+    raise typer.Exit(2)
+
+
+def _key_error_text(error: KeyError) -> str:
+    return str(error.args[0]) if error.args else str(error)
+
+
+def _build(name: str):
+    """The built-in instance or family member ``name``; refuses an unknown name."""
+    from gfobench.problems import instances
+
+    try:
+        return instances.build(name)
+    except KeyError as error:
+        _refuse([f"{name}: {_key_error_text(error)}"])
+
+
+def _grasp_from(source: str):
+    """The grasp of a file, or of a built-in name when no such file exists."""
+    from gfobench.problems import io
+
+    if os.path.exists(source) or source.endswith(".json") or os.sep in source:
+        try:
+            return io.load(source)
+        except io.GraspFileError as error:
+            _refuse(error.faults)
+    return _build(source)
+
+
+def _table(rows: list[tuple[str, ...]], indent: str = "  ") -> list[str]:
+    """Rows as left-aligned columns."""
+    widths = [max(len(row[k]) for row in rows) for k in range(len(rows[0]))]
+    return [
+        indent + "  ".join(cell.ljust(w) for cell, w in zip(row, widths, strict=True)).rstrip()
+        for row in rows
+    ]
+
+
+def _summary(name: str, description: str) -> tuple[str, str, str, str]:
+    grasp = _build(name)
+    models = ", ".join(sorted(grasp.model_names))
+    return (name, str(grasp.n_contacts), models, " ".join(description.split()))
+
+
+def instances(
+    ctx: typer.Context,
+    family: Annotated[
+        str | None,
+        typer.Option("--family", help="List example members of this random family."),
+    ] = None,
+) -> None:
+    """List the built-in instances and the random families, or export one as a file.
+
+    Without options: one line per built-in instance (name, number of contacts, contact
+    models, description), then each random family with its description (parameter ranges)
+    and an example member name; a member's name gives its parameters and rebuilds it. With
+    --family F: F's description and a few example members, in the same columns as the
+    built-ins. Write any of them as a file with `gfobench instances export NAME -o F.json`.
+    """
+    if ctx.invoked_subcommand is not None:
+        return
+    from gfobench.problems import instances as catalogue
+
+    families = catalogue.families()
+    header = ("NAME", "CONTACTS", "MODELS", "DESCRIPTION")
+    if family is not None:
+        if family not in families:
+            _refuse([f"{family}: unknown family (known: {', '.join(families)})"])
+        members = catalogue.family_members(family, EXAMPLE_MEMBERS)
+        typer.echo(f"Family {family}: {' '.join(families[family].split())}")
+        typer.echo("Example members:")
+        rows = [_summary(m, catalogue.describe(m)) for m in members]
+        typer.echo("\n".join(_table([header, *rows])))
+        return
+    typer.echo("Built-in instances:")
+    rows = [_summary(n, catalogue.describe(n)) for n in catalogue.builtin_names()]
+    typer.echo("\n".join(_table([header, *rows])))
+    typer.echo("\nRandom families (a member's name gives its parameters):")
+    family_rows = [
+        (f, catalogue.family_members(f, 1)[0], " ".join(text.split()))
+        for f, text in families.items()
+    ]
+    typer.echo("\n".join(_table([("FAMILY", "EXAMPLE", "DESCRIPTION"), *family_rows])))
+    typer.echo("\nList members: gfobench instances --family F")
+    typer.echo("Write one:    gfobench instances export NAME -o NAME.json")
+
+
+def export(
+    name: Annotated[str, typer.Argument(help="A built-in instance or family member name.")],
+    output: Annotated[str, typer.Option("-o", "--output", help="The file to write (JSON).")],
+) -> None:
+    """Write a built-in instance or family member as a gfobench.grasp/1 file.
+
+    NAME is a built-in name or a family member such as sphere-n16-s3. The file is in SI
+    units; the path written is printed. An unknown name or an unwritable path is refused
+    with one line on stderr and exit code 2."""
+    from gfobench.problems import io
+
+    grasp = _build(name)
+    try:
+        io.save(grasp, output)
+    except OSError as error:
+        _refuse([f"{output}: (file): cannot write ({error.strerror or error})"])
+    typer.echo(f"wrote {output} ({grasp.name}, {grasp.n_contacts} contacts)")
+
+
+def validate(
+    files: Annotated[list[str], typer.Argument(help="gfobench.grasp/1 files to check.")],
+) -> None:
+    """Check grasp files against the gfobench.grasp/1 format.
+
+    Prints `FILE: ok` on stdout for each valid file and, for each fault, one line
+    `FILE: FIELD: RULE` on stderr (e.g. `bad.json: contacts[1].mu: must be > 0 (got -0.5)`);
+    every fault of every file is listed. Exit code 0 when all files are valid, else 2.
+    """
+    from gfobench.problems import io
+
+    faults = []
+    for path in files:
+        found = io.validate(path)
+        if found:
+            faults.extend(found)
+        else:
+            typer.echo(f"{path}: ok")
+    if faults:
+        _refuse(faults)
+
+
+def analyze(
+    source: Annotated[str, typer.Argument(help="A grasp file, or a built-in instance name.")],
+    as_json: Annotated[
+        bool, typer.Option("--json", help="Print the analysis as one JSON object.")
+    ] = False,
+) -> None:
+    """Analyze a grasp: rank of G, hyperstatic, Proposition 1, force closure.
+
+    SOURCE is a grasp file, or a built-in or family member name. Printed, as in the
+    paper's §§2–3: the rank of G and dim ker G; when the grasp has a hand Jacobian J,
+    whether it is hyperstatic (ker Jᵀ ∩ ker G ≠ {0}) and the dimension of the internal
+    forces reachable by joint torques against dim ker G (Proposition 1: equal for a
+    non-hyperstatic grasp); force closure (rank G = 6 and an internal force strictly inside
+    every friction cone, force limits ignored).
+
+    Human-readable lines, or with --json one JSON object. A faulty file or an unknown name
+    is refused with one line per fault on stderr and exit code 2.
+    """
+    grasp = _grasp_from(source)
+    from gfobench.problems.analysis import analyze as run_analysis
+
+    result = run_analysis(grasp)
+    if as_json:
+        typer.echo(json.dumps(result.to_dict(), indent=2))
+    else:
+        typer.echo("\n".join(result.lines()))
+
+
+def register(app: typer.Typer) -> None:
+    """Add ``instances`` (with ``export``), ``validate`` and ``analyze`` to ``app``."""
+    instances_app = typer.Typer(invoke_without_command=True)
+    instances_app.callback(help=_help(instances.__doc__))(instances)
+    instances_app.command("export", help=_help(export.__doc__))(export)
+    app.add_typer(instances_app, name="instances")
+    app.command("validate", help=_help(validate.__doc__))(validate)
+    app.command("analyze", help=_help(analyze.__doc__))(analyze)
