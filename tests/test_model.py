@@ -1,0 +1,235 @@
+"""Property tests of the core model: σ derivatives, φ_κ's C² joint, equilibrium reduction,
+the certificate check and the two-disk optimum."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.optimize as so
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
+from model_helpers import clarabel_margin, grasps, random_grasp
+
+from gfobench.problems import instances, sigma
+from gfobench.problems.check import Certificate, certificate_bound, check
+from gfobench.problems.conic import certificate_from_duals
+from gfobench.problems.contacts import CONSTRAINTS, friction_alpha
+from gfobench.problems.cost import phi
+from gfobench.problems.evaluate import barrier_cost
+
+# -- σ: gradients and Hessians against central differences ------------------------------
+
+
+@st.composite
+def contact_arrays(draw, model: str):
+    """(X, args) for one model's σ kernel: k contacts with ‖p‖ in [0.5, 10] N."""
+    k = draw(st.integers(1, 4))
+    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
+    direction = rng.normal(size=(k, 3))
+    direction /= np.linalg.norm(direction, axis=1, keepdims=True)
+    P = direction * rng.uniform(0.5, 10.0, (k, 1))
+    N = rng.normal(size=(k, 3))
+    N /= np.linalg.norm(N, axis=1, keepdims=True)
+    fmin, fmax = rng.uniform(0.5, 2.0, k), rng.uniform(5.0, 30.0, k)
+    alpha = friction_alpha(rng.uniform(0.2, 1.5, k))
+    if model == "hard":
+        return P, (N, alpha, fmin, fmax), np.ones((k, 3))
+    if model == "soft":
+        e = rng.uniform(0.001, 0.05, k)
+        m = e * rng.uniform(-10.0, 10.0, k)
+        steps = np.column_stack([np.ones((k, 3)), e])
+        return np.column_stack([P, m]), (N, alpha, fmin, fmax, e), steps
+    return rng.uniform(0.5, 30.0, (k, 1)), (fmin, fmax), np.ones((k, 1))
+
+
+KERNELS = {
+    "hard": sigma.sigma_hard,
+    "soft": sigma.sigma_soft,
+    "frictionless": sigma.sigma_frictionless,
+}
+
+
+def central_difference(f, X: np.ndarray, scale: np.ndarray, h: float = 1e-6) -> np.ndarray:
+    """∂f/∂X by central differences, shape f(X).shape + (d,); the step of X[:, a] is
+    h·scale[:, a] (contacts are independent, so all of them move at once)."""
+    k, d = X.shape
+    columns = []
+    for a in range(d):
+        step = np.zeros_like(X)
+        step[:, a] = h * scale[:, a]
+        diff = (f(X + step) - f(X - step)) / (2.0 * h * scale[:, a]).reshape(
+            (k,) + (1,) * (f(X).ndim - 1)
+        )
+        columns.append(diff)
+    return np.stack(columns, axis=-1)
+
+
+@pytest.mark.parametrize("model", list(KERNELS))
+@given(data=st.data())
+def test_sigma_derivatives_match_central_differences(model, data):
+    X, args, scale = data.draw(contact_arrays(model))
+    kernel = KERNELS[model]
+    S, D, H = kernel(X, *args)
+    assert S.shape == (len(X), CONSTRAINTS[["hard", "soft", "frictionless"].index(model)])
+    D_num = central_difference(lambda Y: kernel(Y, *args)[0], X, scale)
+    H_num = central_difference(lambda Y: kernel(Y, *args)[1], X, scale)
+    # compare in the coordinates the steps are scaled by (m/e for a soft torsion)
+    assert np.allclose(D * scale[:, None, :], D_num * scale[:, None, :], rtol=1e-6, atol=1e-7)
+    H_scaled = H * scale[:, None, :, None] * scale[:, None, None, :]
+    H_num_scaled = H_num * scale[:, None, :, None] * scale[:, None, None, :]
+    assert np.allclose(H_scaled, H_num_scaled, rtol=1e-5, atol=1e-6)
+    assert np.allclose(H, np.swapaxes(H, -1, -2))
+
+
+# -- φ_κ ---------------------------------------------------------------------------------
+
+
+def one_sided_derivatives(f, x0: float, h: float, side: int) -> np.ndarray:
+    """(f, f', f'') at x0 extrapolated from values of f on one side only (side = −1 left,
+    +1 right): a degree-4 polynomial through x0 + side·h·(1…6), least squares."""
+    u = side * np.arange(1.0, 7.0)
+    coef = np.polynomial.polynomial.polyfit(u, f(x0 + h * u), 4)
+    return np.array([coef[0], coef[1] / h, 2.0 * coef[2] / h**2])
+
+
+@given(kappa=st.floats(1e-3, 10.0))
+def test_phi_is_twice_continuously_differentiable_at_minus_kappa(kappa):
+    def value(s):
+        return phi(np.asarray(s, dtype=float), kappa)[0]
+
+    left = one_sided_derivatives(value, -kappa, 1e-3 * kappa, -1)
+    right = one_sided_derivatives(value, -kappa, 1e-3 * kappa, +1)
+    exact = np.array([0.5 / kappa**2, 1.0 / kappa**3, 3.0 / kappa**4])
+    assert np.allclose(left, exact, rtol=1e-6)
+    assert np.allclose(right, exact, rtol=1e-6)
+
+
+@given(kappa=st.floats(1e-3, 10.0), seed=st.integers(0, 2**32 - 1))
+def test_phi_derivatives_and_bound(kappa, seed):
+    S = np.random.default_rng(seed).uniform(-5.0 * kappa, 2.0 * kappa, 20)
+    S = S[np.abs(S + kappa) > 1e-3 * kappa]
+    f, f1, f2 = phi(S, kappa)
+    h = 1e-6 * kappa
+    assert np.allclose(f1, (phi(S + h, kappa)[0] - phi(S - h, kappa)[0]) / (2 * h), rtol=1e-6)
+    assert np.allclose(f2, (phi(S + h, kappa)[1] - phi(S - h, kappa)[1]) / (2 * h), rtol=1e-6)
+    f0 = phi(S, 0.0)[0]
+    assert np.all(f <= f0) and np.all(np.isinf(f0[S >= 0]))
+
+
+# -- equilibrium -------------------------------------------------------------------------
+
+
+@given(grasp=grasps(), seed=st.integers(0, 2**32 - 1))
+def test_particular_solution_balances_every_wrench_in_range(grasp, seed):
+    w = -grasp.G @ np.random.default_rng(seed).normal(size=grasp.size)
+    g = grasp.with_wrench(w)
+    eq = g.equilibrium
+    assert eq.in_range
+    D = g.scale
+    assert np.linalg.norm(D * (g.G @ eq.t_p + w)) <= 1e-9 * (1.0 + np.linalg.norm(D * w))
+    assert np.allclose(eq.Gr @ eq.t_p + eq.wr, 0.0, atol=1e-12 * (1 + np.linalg.norm(D * w)))
+
+
+@given(grasp=grasps(max_contacts=3), seed=st.integers(0, 2**32 - 1))
+def test_wrench_outside_range_is_refused_with_a_certificate(grasp, seed):
+    rank = grasp.equilibrium.rank
+    assume(rank < 6)
+    rng = np.random.default_rng(seed)
+    U, _, _ = np.linalg.svd(grasp.G_scaled)
+    outside = U[:, rank:] @ rng.normal(size=6 - rank)
+    w = (outside / np.linalg.norm(outside) + grasp.G_scaled @ rng.normal(size=grasp.size))
+    w = w / grasp.scale
+    g = grasp.with_wrench(w)
+    assert not g.equilibrium.in_range
+    u = g.equilibrium.u_out
+    assert np.allclose(g.G.T @ u, 0.0, atol=1e-12)
+    lam = np.where(np.isnan(g.weights), np.nan, 0.0)
+    assert certificate_bound(g, Certificate(u=u, lam=lam)) > 0
+
+
+@given(grasp=grasps(max_contacts=6))
+def test_kernel_basis_is_orthonormal_and_annihilated_by_G(grasp):
+    eq = grasp.equilibrium
+    A = eq.A
+    assert eq.rank == np.linalg.matrix_rank(grasp.G_scaled)
+    assert A.shape == (grasp.size, grasp.size - eq.rank)
+    assert np.allclose(grasp.G_scaled @ A, 0.0, atol=1e-10)
+    assert np.allclose(A.T @ A, np.eye(A.shape[1]), atol=1e-12)
+
+
+@pytest.mark.parametrize(
+    ("models", "layout", "rank"),
+    [
+        (["hard"], "general", 3),  # ker G = {0}
+        (["frictionless"] * 6, "general", 6),  # square, ker G = {0}
+        (["hard", "hard"], "general", 5),  # no torque about the contacts' line
+        (["hard"] * 4, "coincident", 3),  # no torque at all
+        (["soft", "hard", "frictionless"], "collinear", 6),
+    ],
+)
+def test_kernel_basis_in_degenerate_cases(models, layout, rank):
+    grasp = random_grasp(np.random.default_rng(7), models, layout)
+    eq = grasp.equilibrium
+    assert eq.rank == rank
+    assert eq.A.shape == (grasp.size, grasp.size - rank)
+    assert np.allclose(grasp.G_scaled @ eq.A, 0.0, atol=1e-10)
+    assert np.allclose(eq.A.T @ eq.A, np.eye(grasp.size - rank), atol=1e-12)
+
+
+# -- infeasibility certificates ----------------------------------------------------------
+
+
+@settings(max_examples=25)
+@given(grasp=grasps(min_contacts=2, max_contacts=4, layouts=("general",)),
+       seed=st.integers(0, 2**32 - 1))
+def test_certificate_of_an_overloaded_grasp(grasp, seed):
+    rng = np.random.default_rng(seed)
+    w = -grasp.G @ rng.normal(size=grasp.size)
+    force = np.linalg.norm(w[:3])
+    assume(force > 1e-3 * np.linalg.norm(w))
+    w *= 3.0 * grasp.fmax.sum() / force  # the contacts cannot balance this force
+    g = grasp.with_wrench(w)
+    s, data, z = clarabel_margin(g)
+    assert s < 0
+    certificate = certificate_from_duals(data, z)
+    assert certificate_bound(g, certificate) > 0
+    assert check(g, None, certificate).certificate_verified
+    flipped = Certificate(u=-certificate.u, lam=certificate.lam)
+    assert not check(g, None, flipped).certificate_verified
+
+
+def test_certificate_of_the_overloaded_two_disk_hands():
+    for name in ("twodisk-rest", "twodisk-soft"):
+        grasp = instances.build(name).with_wrench([0, 0, -30.0, 0, 0, 0])  # > 2 × 10 N
+        s, data, z = clarabel_margin(grasp)
+        assert s < 0
+        certificate = certificate_from_duals(data, z)
+        assert check(grasp, None, certificate).certificate_verified
+        # the same multipliers prove nothing about the feasible grasp at rest
+        assert not check(instances.build(name), None, certificate).certificate_verified
+        flipped = Certificate(-certificate.u, certificate.lam)
+        assert not check(grasp, None, flipped).certificate_verified
+
+
+# -- the two-disk optimum (DESIGN.md erratum 8) ------------------------------------------
+
+
+def test_twodisk_rest_optimum_is_the_pure_squeeze():
+    grasp = instances.build("twodisk-rest")
+    alpha = float(friction_alpha(0.8))
+
+    def squeeze_cost(f):  # one finger's three terms, twice; written from eq. (12) directly
+        return 2 * (0.5 / (f - 10.0) ** 2 + 0.5 / (1.0 - f) ** 2 + 0.5 / ((alpha - 1.0) * f) ** 2)
+
+    independent = so.minimize_scalar(squeeze_cost, bounds=(1.0, 10.0), method="bounded",
+                                     options={"xatol": 1e-10})
+    assert round(independent.x, 4) == 7.3807
+    (direction,) = grasp.equilibrium.A.T  # ker G is the squeeze alone
+    assert abs(direction @ np.array([1, 0, 0, -1, 0, 0]) / np.sqrt(2)) == pytest.approx(1.0)
+    squeeze = np.array([1.0, 0, 0, -1.0, 0, 0])
+    ours = so.minimize_scalar(lambda f: barrier_cost(grasp, f * squeeze)[0], bounds=(1.0, 10.0),
+                              method="bounded", options={"xatol": 1e-10})
+    assert ours.x == pytest.approx(independent.x, abs=1e-7)
+    V, g, _ = barrier_cost(grasp, independent.x * squeeze)
+    assert V == pytest.approx(squeeze_cost(independent.x), rel=1e-12)
+    assert abs(g @ direction) < 1e-8 * V  # stationary along ker G
