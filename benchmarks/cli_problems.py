@@ -36,13 +36,15 @@ def _key_error_text(error: KeyError) -> str:
 
 
 def _build(name: str):
-    """The built-in instance or family member ``name``; refuses an unknown name."""
-    from gfobench.problems import instances
+    """The built-in instance, family or load-ratio member ``name``; refuses an unknown one."""
+    from gfobench.benchmarks import load_ratio
 
     try:
-        return instances.build(name)
+        return load_ratio.build(name)
     except KeyError as error:
         _refuse([f"{name}: {_key_error_text(error)}"])
+    except load_ratio.LoadRatioError as error:
+        _refuse([f"{name}: {error}"])
 
 
 def _grasp_from(source: str):
