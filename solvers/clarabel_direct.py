@@ -1,0 +1,164 @@
+"""Clarabel without a modelling layer: ``margin:clarabel-direct`` and
+``barrier:clarabel-direct``, on the conic data of :func:`gfobench.problems.conic.
+conic_constraints` — the fair timing baseline for an interior-point method.
+
+Clarabel solves ``min ½xᵀPx + qᵀx  s.t.  A x + z = b,  z ∈ K`` (here P = 0).
+
+* ``margin``: x = (t, s), q = −e_s: max s s.t. σ_ij(t) + s ≤ 0, Gr t + wr = 0.
+* ``barrier``: x = (t, z, τ) with one slack z_ij and one epigraph variable τ_ij per
+  constraint: σ_ij(t) + f·z_ij ≤ 0 (f = min_i fmin_i [N], the same scaling as
+  ``barrier:clarabel``), τ_ij ≥ z_ij^(−2) as the 3-D power cone
+  ``(τ, z, 1) ∈ K_pow(1/3)`` (τ^(1/3) z^(2/3) ≥ 1), and the same dimensionless cost
+  as ``barrier:clarabel``, Σ ω_ij/2 · τ_ij = f²·V_0 (the objective reported is V_0).
+
+Each solver instance keeps one Clarabel solver per grasp structure and profile
+(presolve off, so that Clarabel allows data updates): a new wrench on the same structure
+only updates b's equality rows (−wr) and the time limit, skipping the setup (KKT
+structure, symbolic factorization). Clarabel has no warm start; ``warm_start`` is
+ignored. The margin's dual z gives the infeasibility certificate
+(:func:`gfobench.problems.conic.certificate_from_duals`).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import clarabel
+import numpy as np
+import scipy.sparse as sp
+
+from gfobench.problems import Grasp
+from gfobench.problems.conic import ConicData, certificate_from_duals, conic_constraints
+
+from . import common, profiles
+from .base import Result, Solver
+
+#: Clarabel status → outcome (anything else, e.g. AlmostSolved, is ``failed``)
+OUTCOME = {"Solved": "solved", "PrimalInfeasible": "infeasible", "MaxTime": "timeout"}
+
+
+@dataclass
+class ClarabelModel:
+    """One Clarabel solver for one grasp structure and profile.
+
+    Attributes
+    ----------
+    solver : the ``clarabel.DefaultSolver``; data : the grasp's conic data.
+    b : (rows,) the full right-hand side (the data's rows, then any extra rows).
+    settings : its ``clarabel.DefaultSettings``.
+    objective_scale : the formulation's objective is this times Clarabel's qᵀx.
+    """
+
+    solver: clarabel.DefaultSolver
+    data: ConicData
+    b: np.ndarray
+    settings: clarabel.DefaultSettings
+    objective_scale: float
+
+
+def clarabel_settings(profile: str, time_limit: float | None) -> clarabel.DefaultSettings:
+    """Clarabel's settings at ``profile``: its tolerances, no presolve (data updates
+    need it off), quiet, and the time limit [s] (infinite for None)."""
+    settings = clarabel.DefaultSettings()
+    settings.verbose = False
+    settings.presolve_enable = False
+    for name, value in profiles.tolerances("clarabel", profile).items():
+        setattr(settings, name, value)
+    settings.time_limit = float("inf") if time_limit is None else float(time_limit)
+    return settings
+
+
+class _ClarabelSolver(Solver):
+    """Shared machinery: the per-structure cache, the update and the status mapping."""
+
+    backend = "clarabel-direct"
+
+    def __init__(self, **options):
+        super().__init__(**options)
+        self._models = common.ModelCache()
+
+    @classmethod
+    def backend_version(cls, **options) -> str | None:
+        return clarabel.__version__
+
+    def _problem(self, grasp: Grasp):
+        """(P, q, A, b, cones, data, objective_scale) of ``grasp`` for Clarabel."""
+        raise NotImplementedError
+
+    def _solve(self, grasp, settings, warm_start, time_limit) -> Result:
+        if not grasp.equilibrium.in_range:
+            return common.outside_range(self.id, grasp)
+        key = (common.structure_key(grasp), settings)
+        start = time.perf_counter()
+        model = self._models.get(key)
+        built = model is None
+        if built:
+            P, q, A, b, cones, data, objective_scale = self._problem(grasp)
+            options = clarabel_settings(settings, time_limit)
+            model = self._models.put(key, ClarabelModel(
+                clarabel.DefaultSolver(P, q, A, b, cones, options), data, b, options,
+                objective_scale))
+        else:
+            model.b[: model.data.eq_rows] = -np.asarray(grasp.equilibrium.wr)
+            model.settings.time_limit = float("inf") if time_limit is None \
+                else float(time_limit)
+            model.solver.update(b=model.b, settings=model.settings)
+        setup = time.perf_counter() - start
+        solution = model.solver.solve()
+        raw = str(solution.status)
+        x = np.asarray(solution.x)
+        fields = {
+            "iterations": int(solution.iterations),
+            "setup_time_s": setup,
+            "solve_time_s": float(solution.solve_time),
+            "info": {"raw_status": raw, "backend_options": profiles.tolerances(
+                "clarabel", settings), "model_built": built},
+        }
+        return common.conclude(
+            self.id, grasp, OUTCOME.get(raw, "failed"), x[: model.data.n_t],
+            model.objective_scale * float(solution.obj_val),
+            lambda: certificate_from_duals(model.data, np.asarray(solution.z)), **fields,
+        )
+
+
+class ClarabelMargin(_ClarabelSolver):
+    """``margin:clarabel-direct``: max s s.t. σ_ij(t) + s ≤ 0, Gr t + wr = 0."""
+
+    formulation = "margin"
+
+    def _problem(self, grasp: Grasp):
+        data = conic_constraints(grasp, margin="shared")
+        q = np.zeros(data.n_var)
+        q[data.n_t] = -1.0
+        P = sp.csc_matrix((data.n_var, data.n_var))
+        return P, q, data.A, data.b.copy(), data.clarabel_cones(), data, -1.0
+
+
+class ClarabelBarrier(_ClarabelSolver):
+    """``barrier:clarabel-direct``: min V_0 with power-cone epigraphs, slacks scaled by
+    f = min fmin."""
+
+    formulation = "barrier"
+
+    def _problem(self, grasp: Grasp):
+        data = conic_constraints(grasp, margin="each")
+        f = float(np.min(grasp.fmin))
+        k = data.n_var - data.n_t
+        slack_cols = data.n_t + np.arange(k)
+        tau_cols = data.n_var + np.arange(k)
+        A_data = sp.hstack([data.A @ sp.diags(np.r_[np.ones(data.n_t), np.full(k, f)]),
+                            sp.csc_matrix((data.A.shape[0], k))])
+        # rows (τ, z, 1) of each power cone: z = b − A x with A = (−e_τ, −e_z, 0), b = (0, 0, 1)
+        rows = np.arange(3 * k).reshape(k, 3)
+        A_pow = sp.csc_matrix(
+            (-np.ones(2 * k), (np.r_[rows[:, 0], rows[:, 1]], np.r_[tau_cols, slack_cols])),
+            shape=(3 * k, data.n_var + k),
+        )
+        b_pow = np.tile([0.0, 0.0, 1.0], k)
+        q = np.zeros(data.n_var + k)
+        q[tau_cols] = common.barrier_weights(grasp, data) / 2.0
+        A = sp.vstack([A_data, A_pow]).tocsc()
+        cones = data.clarabel_cones() + [clarabel.PowerConeT(1.0 / 3.0)] * k
+        P = sp.csc_matrix((data.n_var + k, data.n_var + k))
+        return P, q, A, np.r_[data.b, b_pow], cones, data, 1.0 / (f * f)

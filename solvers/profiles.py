@@ -1,0 +1,102 @@
+"""Accuracy profiles mapped onto each backend's own option names: one table, as data.
+
+The profiles ``low``, ``default`` and ``high`` stand for the tolerances 1e-4, 1e-7 and
+1e-10 (:data:`gfobench.problems.check.PROFILE_TOL`, the tolerance the checker judges at).
+Every solver module takes its backend options from :func:`tolerances` and its time limit
+from :func:`time_limit_options`; ``docs/solvers.md`` prints the same table.
+"""
+
+from __future__ import annotations
+
+from gfobench.problems.check import PROFILE_TOL
+
+PROFILES: tuple[str, ...] = tuple(PROFILE_TOL)
+LOW, DEFAULT, HIGH = (PROFILE_TOL[p] for p in PROFILES)
+#: the profiles' tolerances in PROFILES order: (1e-4, 1e-7, 1e-10)
+_T = (LOW, DEFAULT, HIGH)
+
+#: backend → option → its value at (low, default, high)
+TOLERANCES: dict[str, dict[str, tuple[float, float, float]]] = {
+    "clarabel": {
+        "tol_gap_abs": _T,
+        "tol_gap_rel": _T,
+        "tol_feas": _T,
+        "tol_infeas_abs": _T,
+        "tol_infeas_rel": _T,
+    },
+    "ecos": {"abstol": _T, "reltol": _T, "feastol": _T},
+    "scs": {"eps_abs": _T, "eps_rel": _T, "eps_infeas": _T},
+    "ipopt": {
+        "tol": _T,
+        "acceptable_tol": _T,
+        "constr_viol_tol": _T,
+        "compl_inf_tol": _T,
+        # Ipopt relaxes every bound by this factor (its default 1e-8); exact bounds at high
+        "bound_relax_factor": (1e-8, 1e-8, 0.0),
+    },
+    "highs": {
+        "primal_feasibility_tolerance": _T,
+        "dual_feasibility_tolerance": _T,
+        "ipm_optimality_tolerance": _T,
+    },
+    "osqp": {"eps_abs": _T, "eps_rel": _T},
+    "proxqp": {
+        "eps_abs": _T,
+        "eps_rel": _T,
+        # read only with check_duality_gap=True (set by pyramid_qp): without the gap test
+        # ProxQP stops up to 1e-4 above the optimum at eps 1e-7 (qpbenchmark sets both)
+        "eps_duality_gap_abs": _T,
+        "eps_duality_gap_rel": _T,
+    },
+    "piqp": {
+        "eps_abs": _T,
+        "eps_rel": _T,
+        "eps_duality_gap_abs": _T,
+        "eps_duality_gap_rel": _T,
+    },
+    "daqp": {"primal_tol": _T, "dual_tol": _T},
+    # quadprog's dual active-set method has no tolerance: it solves to machine precision
+    "quadprog": {},
+}
+
+#: backend → the names of its own time-limit options [s]; a backend absent here has none
+#: (its solver compares the elapsed solve time with the limit afterwards)
+TIME_LIMIT_OPTIONS: dict[str, tuple[str, ...]] = {
+    "clarabel": ("time_limit",),
+    "scs": ("time_limit_secs",),
+    "ipopt": ("max_cpu_time", "max_wall_time"),
+    "highs": ("time_limit",),
+    "osqp": ("time_limit",),
+}
+
+
+def tolerances(backend: str, profile: str) -> dict[str, float]:
+    """The options of ``backend`` that profile ``profile`` sets.
+
+    Parameters
+    ----------
+    backend : a key of :data:`TOLERANCES` (e.g. ``"clarabel"``, ``"ipopt"``).
+    profile : ``"low"``, ``"default"`` or ``"high"``.
+
+    Returns
+    -------
+    dict option name → value, ready to pass to the backend (a fresh dict).
+    """
+    if backend not in TOLERANCES:
+        raise KeyError(f"no tolerance table for backend {backend!r}")
+    if profile not in PROFILES:
+        raise ValueError(f"profile must be one of {PROFILES}, not {profile!r}")
+    column = PROFILES.index(profile)
+    return {name: values[column] for name, values in TOLERANCES[backend].items()}
+
+
+def time_limit_options(backend: str, seconds: float | None) -> dict[str, float]:
+    """The options that impose a time limit of ``seconds`` on ``backend`` ({} for none)."""
+    if seconds is None:
+        return {}
+    return {name: float(seconds) for name in TIME_LIMIT_OPTIONS.get(backend, ())}
+
+
+def has_time_limit(backend: str) -> bool:
+    """Whether ``backend`` enforces a time limit itself."""
+    return backend in TIME_LIMIT_OPTIONS

@@ -1,0 +1,191 @@
+"""``gfobench solvers`` and ``gfobench solve`` end to end (typer's CliRunner on the app,
+and once through the installed console script)."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+
+import cvxpy as cp
+import pytest
+from typer.testing import CliRunner
+
+from gfobench.benchmarks.cli import app
+from gfobench.benchmarks.cli_solve import SOLVE_KEYS, is_failure
+from gfobench.problems import instances, io
+from gfobench.solvers import available, ipopt
+from gfobench.solvers.registry import REGISTRY
+
+runner = CliRunner()
+OWN_IDS = [
+    "barrier:clarabel", "barrier:ecos", "barrier:scs", "margin:clarabel", "margin:ecos",
+    "margin:scs", "barrier:clarabel-direct", "margin:clarabel-direct", "barrier:ipopt",
+    "margin:ipopt",
+]
+
+
+@pytest.fixture(scope="module")
+def files(tmp_path_factory):
+    """Every built-in, an infeasible load and a large sphere as grasp files."""
+    folder = tmp_path_factory.mktemp("grasps")
+    paths = {}
+    grasps = [instances.build(name) for name in instances.builtin_names()]
+    grasps.append(instances.twodisk("twodisk-heavy", (0.0, 0.0, -30.0, 0.0, 0.0, 0.0)))
+    grasps.append(instances.build("sphere-n64-s0"))
+    for grasp in grasps:
+        paths[grasp.name] = folder / f"{grasp.name}.json"
+        io.save(grasp, paths[grasp.name])
+    return paths
+
+
+def _lines(output: str) -> list[dict]:
+    return [json.loads(line) for line in output.splitlines() if line.strip()]
+
+
+def test_solvers_json_lists_every_registered_id():
+    result = runner.invoke(app, ["solvers", "--json"])
+    assert result.exit_code == 0, result.output
+    rows = json.loads(result.output)
+    assert [row["id"] for row in rows] == list(REGISTRY)
+    by_id = {row["id"]: row for row in rows}
+    for solver_id in OWN_IDS:
+        row = by_id[solver_id]
+        assert row["installed"] is True and row["version"]
+        assert (row["formulation"], row["backend"]) == tuple(solver_id.split(":"))
+        assert row["models"] == ["frictionless", "hard", "soft"]
+    assert {row["id"] for row in rows if row["installed"]} == set(available())
+
+
+def test_solvers_table_shows_every_id_and_version():
+    result = runner.invoke(app, ["solvers"])
+    assert result.exit_code == 0, result.output
+    for solver_id in REGISTRY:
+        assert solver_id in result.output
+    assert "casadi" in result.output and "cvxpy" in result.output
+
+
+def test_solve_json_prints_one_checked_object_per_instance(files):
+    names = instances.builtin_names()
+    result = runner.invoke(app, ["solve", *(str(files[n]) for n in names),
+                                 "--solver", "barrier:clarabel-direct", "--json"])
+    assert result.exit_code == 0, result.output
+    records = _lines(result.output)
+    assert [r["instance"] for r in records] == names
+    for record in records:
+        assert tuple(record) == SOLVE_KEYS
+        assert record["solver"] == "barrier:clarabel-direct"
+        assert record["status"] == "optimal" and record["checker_passed"] is True
+        assert record["barrier_cost"] == pytest.approx(record["objective"], rel=1e-5)
+        assert record["min_margin"] > 0 and record["equilibrium_residual"] < 1e-6
+        assert record["certificate_verified"] is None
+        assert record["setup_time_s"] >= 0 and record["solve_time_s"] > 0
+    soft = records[names.index("twodisk-soft")]
+    assert [len(f) for f in soft["forces"]] == [4, 4]
+    rest = records[names.index("twodisk-rest")]
+    assert rest["forces"][0][0] == pytest.approx(7.3807, abs=1e-4)
+
+
+def test_solve_shows_infeasibility_with_a_verified_certificate(files):
+    result = runner.invoke(app, ["solve", str(files["twodisk-heavy"]),
+                                 "--solver", "margin:clarabel", "--json"])
+    assert result.exit_code == 0, result.output
+    (record,) = _lines(result.output)
+    assert record["status"] == "infeasible"
+    assert record["forces"] is None and record["barrier_cost"] is None
+    assert record["objective"] < 0 and record["certificate_verified"] is True
+
+
+def test_solve_prints_a_readable_table(files):
+    result = runner.invoke(app, ["solve", str(files["nosecone"]), str(files["twodisk-heavy"]),
+                                 "--solver", "margin:ipopt", "--settings", "high"])
+    assert result.exit_code == 0, result.output
+    for text in ("nosecone", "twodisk-heavy", "optimal", "infeasible", "pass", "verified",
+                 "forces"):
+        assert text in result.output
+
+
+def test_unknown_solver_is_one_line_listing_the_available_ids(files):
+    result = runner.invoke(app, ["solve", str(files["nosecone"]), "--solver", "margin:gurobi"])
+    assert result.exit_code == 2
+    lines = result.output.strip().splitlines()
+    assert len(lines) == 1 and "margin:gurobi" in lines[0]
+    assert all(solver_id in lines[0] for solver_id in available())
+    assert "Traceback" not in result.output
+
+
+def test_bad_input_is_one_line_per_fault_before_solving(files, tmp_path):
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({"schema": "gfobench.grasp/1", "contacts": [
+        {"position": [0, 0, 0], "normal": [1, 0, 0], "mu": -1, "fmin": 1, "fmax": 2}]}))
+    result = runner.invoke(app, ["solve", str(files["nosecone"]), str(bad),
+                                 str(tmp_path / "missing.json"), "--solver", "margin:ipopt",
+                                 "--settings", "medium", "--time-limit", "0"])
+    assert result.exit_code == 2
+    lines = result.output.strip().splitlines()
+    assert any(line.startswith("--settings:") for line in lines)
+    assert any(line.startswith("--time-limit:") for line in lines)
+    assert any("bad.json" in line and "contacts[0].mu" in line for line in lines)
+    assert any("missing.json" in line for line in lines)
+    assert "nosecone" not in result.output and "Traceback" not in result.output
+
+
+def test_missing_solver_option_is_refused_in_one_line(files):
+    result = runner.invoke(app, ["solve", str(files["nosecone"])])
+    assert result.exit_code == 2
+    lines = result.output.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("--solver: required")
+
+
+def test_unsupported_contact_model_is_bad_input(files, monkeypatch):
+    monkeypatch.setattr(ipopt.IpoptMargin, "models", frozenset({"hard", "frictionless"}))
+    result = runner.invoke(app, ["solve", str(files["twodisk-soft"]), str(files["nosecone"]),
+                                 "--solver", "margin:ipopt"])
+    assert result.exit_code == 2
+    (line,) = result.output.strip().splitlines()
+    assert "twodisk-soft.json" in line and "soft" in line and "margin:ipopt" in line
+
+
+def test_a_backend_failure_exits_1(files, monkeypatch):
+    def boom(*args, **kwargs):
+        raise RuntimeError("backend exploded")
+
+    monkeypatch.setattr(cp.Problem, "solve", boom)
+    result = runner.invoke(app, ["solve", str(files["nosecone"]), "--solver", "barrier:scs",
+                                 "--json"])
+    assert result.exit_code == 1
+    (record,) = _lines(result.output)
+    assert record["status"] == "failed" and record["forces"] is None
+
+
+def test_a_timeout_exits_1(files):
+    result = runner.invoke(app, ["solve", str(files["sphere-n64-s0"]), str(files["nosecone"]),
+                                 "--solver", "barrier:ipopt", "--time-limit", "1e-9", "--json"])
+    assert result.exit_code == 1
+    statuses = [r["status"] for r in _lines(result.output)]
+    assert statuses[0] == "timeout"
+
+
+def test_the_console_script_solves_a_file(files):
+    script = os.path.join(os.path.dirname(sys.executable), "gfobench")
+    done = subprocess.run([script, "solve", str(files["fivefinger"]), "--solver",
+                           "margin:clarabel-direct", "--json"],
+                          capture_output=True, text=True, timeout=120, check=False)
+    assert done.returncode == 0, done.stderr
+    (record,) = _lines(done.stdout)
+    assert record["status"] == "optimal" and record["objective"] > 0
+
+
+@pytest.mark.parametrize(("status", "passed", "verified", "failure"), [
+    ("optimal", True, None, False),
+    ("optimal", False, None, True),
+    ("infeasible", None, True, False),
+    ("infeasible", None, None, False),
+    ("infeasible", None, False, True),
+    ("failed", None, None, True),
+    ("timeout", None, None, True),
+])
+def test_exit_code_1_counts_failures_and_rejected_claims(status, passed, verified, failure):
+    record = {"status": status, "checker_passed": passed, "certificate_verified": verified}
+    assert is_failure(record) is failure
