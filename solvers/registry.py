@@ -2,11 +2,15 @@
 
 Adding a solver is one module and one line here. Modules are imported on first use, so a
 missing backend only affects its own ids.
+
+Test-only solvers: ``GFOBENCH_EXTRA_SOLVERS="module:Class,..."`` (importable module paths)
+registers each class under its own id ``formulation:backend`` when this module is imported.
 """
 
 from __future__ import annotations
 
 import importlib
+import os
 
 from .base import Solver
 
@@ -33,6 +37,24 @@ REGISTRY: dict[str, tuple[str, str, dict]] = {
 }
 
 
+#: the environment variable naming test-only solver classes (see the module docstring)
+EXTRA_SOLVERS_ENV = "GFOBENCH_EXTRA_SOLVERS"
+#: id → class of the solvers registered through :data:`EXTRA_SOLVERS_ENV`
+EXTRA: dict[str, type[Solver]] = {}
+
+
+def register_extra(spec: str) -> None:
+    """Register ``module:Class,...`` under each class's own id."""
+    for item in filter(None, (part.strip() for part in spec.split(","))):
+        module, _, name = item.partition(":")
+        cls = getattr(importlib.import_module(module), name)
+        EXTRA[f"{cls.formulation}:{cls.backend}"] = cls
+        REGISTRY[f"{cls.formulation}:{cls.backend}"] = (module, name, {})
+
+
+register_extra(os.environ.get(EXTRA_SOLVERS_ENV, ""))
+
+
 class UnknownSolver(LookupError):
     """An id that is not registered, or whose backend is not installed."""
 
@@ -43,6 +65,8 @@ def solver_class(solver_id: str) -> type[Solver]:
         raise UnknownSolver(
             f"unknown solver {solver_id!r}; available: {', '.join(available())}"
         )
+    if solver_id in EXTRA:
+        return EXTRA[solver_id]
     module, name, _ = REGISTRY[solver_id]
     return getattr(importlib.import_module(f"gfobench.solvers.{module}"), name)
 

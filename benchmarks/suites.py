@@ -1,0 +1,197 @@
+"""The benchmark suites, declared as data in one place.
+
+A :class:`Suite` is a list of :class:`Section` s (which instances, which solvers, which
+accuracy profiles, how many repeats, whether warm solves follow the cold ones) and an
+optional :class:`TrackingSpec` (the two-disk experiment's disturbance profiles).
+Instances are given by name or by generators (:class:`Members` of the random families,
+:class:`LoadRatios` of load-ratio families) that :func:`instance_names` expands. Sizes are
+chosen to fit a 2-core machine: ``smoke`` under a minute, ``default`` under three.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from gfobench.problems import families
+
+from . import load_ratio
+
+#: the sections a report has, in its order
+SECTION_NAMES = ("agreement", "feasibility", "scaling", "perf", "paper")
+#: the six ratios of a feasibility family (DESIGN.md)
+FEASIBILITY_RATIOS = (0.5, 0.9, 0.99, 1.01, 1.1, 2.0)
+#: the load ratio of timing and scaling instances
+SCALING_RATIO = 0.5
+#: n = 2 … 256, log-spaced (factors of about √2)
+SCALING_SIZES = (2, 3, 4, 6, 8, 11, 16, 23, 32, 45, 64, 91, 128, 181, 256)
+#: the built-in instances (``gfobench.problems.instances``)
+BUILTINS = ("twodisk-rest", "twodisk-w1", "twodisk-w2", "twodisk-soft", "nosecone",
+            "fivefinger")
+#: the two-disk hand of the paper's experiment
+TWODISK = ("twodisk-rest", "twodisk-w1", "twodisk-w2", "twodisk-soft")
+#: the experiment's disturbance profiles and the paper's sample time [s]
+PROFILES = ("rest", "w1", "w2")
+PAPER_DT = 0.05
+FINE_DT = 0.001
+LAWS = ("paper", "predictor")
+RANDOM_FAMILIES = ("sphere", "box", "cylinder")
+
+
+@dataclass(frozen=True)
+class Members:
+    """Members ``<family>-n<N>-s<SEED>`` of random families, for every combination."""
+
+    families: tuple[str, ...]
+    sizes: tuple[int, ...]
+    seeds: tuple[int, ...]
+
+    def names(self) -> list[str]:
+        return [families.member_name(f, n, s)
+                for f in self.families for n in self.sizes for s in self.seeds]
+
+
+@dataclass(frozen=True)
+class LoadRatios:
+    """Load-ratio members ``<base>-lr<ratio>`` of every base at every ratio."""
+
+    bases: tuple[str, ...]
+    ratios: tuple[float, ...]
+
+    def names(self) -> list[str]:
+        return [load_ratio.member_name(base, ratio)
+                for base in self.bases for ratio in self.ratios]
+
+
+@dataclass(frozen=True)
+class Section:
+    """Part of a suite: every solver × instance × settings, ``repeats`` cold solves each
+    (and as many warm-started ones when ``warm``). ``solvers`` None means every installed
+    solver."""
+
+    name: str
+    instances: tuple[str | Members | LoadRatios, ...]
+    solvers: tuple[str, ...] | None = None
+    settings: tuple[str, ...] = ("default",)
+    repeats: int = 1
+    warm: bool = False
+
+    def __post_init__(self):
+        if self.name not in SECTION_NAMES:
+            raise ValueError(f"section must be one of {SECTION_NAMES}, not {self.name!r}")
+
+
+@dataclass(frozen=True)
+class TrackingSpec:
+    """Tracking units: every profile × sample time [s] × law, on ``twodisk-rest``."""
+
+    profiles: tuple[str, ...] = PROFILES
+    dts: tuple[float, ...] = (PAPER_DT,)
+    laws: tuple[str, ...] = LAWS
+
+
+@dataclass(frozen=True)
+class Suite:
+    """A named benchmark: sections, tracking units and the time limit per solve [s]."""
+
+    name: str
+    description: str
+    sections: tuple[Section, ...]
+    tracking: TrackingSpec | None = None
+    time_limit: float = 10.0
+    tracking_time_limit: float = 300.0
+
+
+def instance_names(section: Section) -> list[str]:
+    """The section's instance names, generators expanded, in order, without duplicates."""
+    names: list[str] = []
+    for item in section.instances:
+        for name in [item] if isinstance(item, str) else item.names():
+            if name not in names:
+                names.append(name)
+    return names
+
+
+SUITES: dict[str, Suite] = {
+    suite.name: suite
+    for suite in (
+        Suite(
+            "smoke",
+            "under a minute: the two-disk hand, a few family members, a small feasibility "
+            "set, a tiny scaling set and the three profiles at 50 ms",
+            (
+                Section("paper", TWODISK),
+                Section("agreement", ("nosecone", "fivefinger",
+                                      Members(RANDOM_FAMILIES, (8,), (1,)))),
+                Section("feasibility", (LoadRatios(("fivefinger",), (0.5, 0.9, 1.1, 2.0)),)),
+                Section("scaling", (LoadRatios(tuple(families.member_name("sphere", n, 0)
+                                                     for n in (4, 16, 64)),
+                                               (SCALING_RATIO,)),)),
+                Section("perf", ("twodisk-rest",), repeats=3, warm=True),
+            ),
+            TrackingSpec(),
+            time_limit=5.0,
+        ),
+        Suite(
+            "default",
+            "what `make bench` runs: every installed solver on the built-ins and 60 family "
+            "members with n ≤ 32 (3 repeats), small feasibility and scaling (n ≤ 64) sets, "
+            "the three profiles at 50 ms and 1 ms",
+            (
+                Section("paper", TWODISK, repeats=3),
+                Section("agreement", (*BUILTINS, Members(RANDOM_FAMILIES, (4, 8, 16, 32),
+                                                         (1, 2, 3, 4, 5))), repeats=3),
+                Section("feasibility", (LoadRatios(("fivefinger", "sphere-n8-s1", "box-n8-s2"),
+                                                   FEASIBILITY_RATIOS),)),
+                Section("scaling", (LoadRatios(tuple(families.member_name("sphere", n, 0)
+                                                     for n in (2, 4, 8, 16, 32, 64)),
+                                               (SCALING_RATIO,)),), repeats=3),
+                Section("perf", ("twodisk-rest", "fivefinger", "sphere-n16-s1"), repeats=3,
+                        warm=True),
+            ),
+            TrackingSpec(dts=(PAPER_DT, FINE_DT)),
+            time_limit=5.0,
+        ),
+        Suite(
+            "agreement",
+            "every installed solver on the built-ins and 150 family members (n 4 … 64) at "
+            "the default and high profiles",
+            (Section("agreement", (*BUILTINS, Members(RANDOM_FAMILIES, (4, 8, 16, 32, 64),
+                                                      tuple(range(1, 11)))),
+                     settings=("default", "high")),),
+        ),
+        Suite(
+            "feasibility",
+            "load-ratio families at 0.5, 0.9, 0.99, 1.01, 1.1 and 2 on built-ins and family "
+            "members",
+            (Section("feasibility", (LoadRatios(("twodisk-rest", "fivefinger"),
+                                                FEASIBILITY_RATIOS),
+                                     LoadRatios(tuple(Members(RANDOM_FAMILIES, (8, 16),
+                                                              (1, 2, 3)).names()),
+                                                FEASIBILITY_RATIOS))),),
+        ),
+        Suite(
+            "scaling",
+            "sphere grasps at load ratio 0.5, n = 2 … 256 log-spaced, 3 seeds, 3 repeats",
+            (Section("scaling", (LoadRatios(tuple(families.member_name("sphere", n, s)
+                                                  for n in SCALING_SIZES for s in (0, 1, 2)),
+                                            (SCALING_RATIO,)),), repeats=3),),
+            time_limit=30.0,
+        ),
+        Suite(
+            "perf",
+            "10 cold and 10 warm solves of the built-ins and family members n 8 … 32 at "
+            "load ratio 0.5",
+            (Section("perf", (*BUILTINS,
+                              LoadRatios(tuple(Members(RANDOM_FAMILIES, (8, 16, 32),
+                                                       (1, 2)).names()),
+                                         (SCALING_RATIO,))), repeats=10, warm=True),),
+        ),
+        Suite(
+            "tracking",
+            "the three 25 s profiles at 50 ms and 1 ms, the paper's law and the corrected "
+            "predictor, against the exact optimum at every sample",
+            (),
+            TrackingSpec(dts=(PAPER_DT, FINE_DT)),
+        ),
+    )
+}

@@ -1,0 +1,76 @@
+"""Test-only solvers for the runner's tests, registered through the registry's hook:
+``GFOBENCH_EXTRA_SOLVERS="fake_solvers:Steady,fake_solvers:Hanging,fake_solvers:Crashing"``
+with this folder on ``PYTHONPATH`` (the worker processes import it too).
+
+Each behaves normally on the runner's warm-up instances, so its warm-up passes, and
+misbehaves on every other instance.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import os
+import time
+
+from gfobench.solvers.base import Result, Solver
+
+#: the runner's warm-up instances (``runner.WARMUP_INSTANCES``; not imported: the registry
+#: imports this module while ``gfobench.solvers`` is being imported)
+WARMUP_INSTANCES = ("twodisk-rest", "twodisk-soft", "twodisk-rest-lr2")
+
+#: seconds :class:`Steady` sleeps per solve (``GFOBENCH_TEST_SLEEP``), to make runs slow
+#: enough to be interrupted
+SLEEP_ENV = "GFOBENCH_TEST_SLEEP"
+
+
+class Steady(Solver):
+    """``margin:test-steady``: answers at once with a deterministic result: ``optimal``
+    with equilibrium forces t_p + A·1 (an internal force added, so no p_i is 0) and
+    objective = number of contacts."""
+
+    formulation = "margin"
+    backend = "test-steady"
+
+    @classmethod
+    def backend_version(cls, **options) -> str:
+        return "test"
+
+    def _solve(self, grasp, settings, warm_start, time_limit):
+        time.sleep(float(os.environ.get(SLEEP_ENV, "0")))
+        t = grasp.equilibrium.t_p + grasp.equilibrium.A.sum(axis=1)
+        return Result(self.id, grasp.name, "optimal", forces=t,
+                      objective=float(grasp.n_contacts), iterations=1,
+                      solve_time_s=1e-4 * grasp.n_contacts)
+
+
+class Hanging(Solver):
+    """``margin:test-hang``: never returns (except on the warm-up instance)."""
+
+    formulation = "margin"
+    backend = "test-hang"
+
+    @classmethod
+    def backend_version(cls, **options) -> str:
+        return "test"
+
+    def _solve(self, grasp, settings, warm_start, time_limit):
+        while grasp.name not in WARMUP_INSTANCES:
+            time.sleep(1.0)
+        return Result(self.id, grasp.name, "failed")
+
+
+class Crashing(Solver):
+    """``margin:test-segfault``: dereferences a null pointer (except on the warm-up
+    instance), killing its process with SIGSEGV."""
+
+    formulation = "margin"
+    backend = "test-segfault"
+
+    @classmethod
+    def backend_version(cls, **options) -> str:
+        return "test"
+
+    def _solve(self, grasp, settings, warm_start, time_limit):
+        if grasp.name not in WARMUP_INSTANCES:
+            ctypes.string_at(0)
+        return Result(self.id, grasp.name, "failed")

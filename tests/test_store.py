@@ -1,0 +1,176 @@
+"""The results store: the journal's durability and repair, tables from records, reading."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from gfobench.benchmarks import store
+
+
+def solve_row(instance: str, solver: str = "margin:clarabel", **extra) -> dict:
+    row = {"run_id": "r", "unit": f"solve|{instance}|{solver}|default", "instance": instance,
+           "instance_hash": "h", "family": "builtin", "base": instance, "n_contacts": 2,
+           "models": "hard", "sections": "agreement", "label": None, "label_source": None,
+           "ratio": None, "solver": solver, "formulation": solver.split(":")[0],
+           "backend": solver.split(":")[1], "settings": "default", "repeat": 0,
+           "warm": False, "status": "optimal", "objective": 1.5, "iterations": 7.0,
+           "setup_time_s": 0.01, "solve_time_s": 0.002, "time_limit_s": 5.0,
+           "barrier_cost": None, "min_margin": 1.5, "equilibrium_residual": 1e-12,
+           "check_passed": True, "certificate_given": False, "certificate_verified": False,
+           "message": "", "worker": "0:1", "parallel": 1}
+    row.update(extra)
+    return row
+
+
+def record(kind: str, rows: list[dict], forces=None, series=None) -> dict:
+    return {"unit": rows[0]["unit"] if rows else "tracking|w1|0.05|paper", "kind": kind,
+            "rows": rows, "forces": forces, "series": series, "error": None}
+
+
+def test_journal_appends_and_reads_back(tmp_path):
+    journal = store.Journal(tmp_path / "journal.jsonl")
+    first = record("solve", [solve_row("a")])
+    journal.append(first)
+    journal.append(record("solve", [solve_row("b")]))
+    assert [r["unit"] for r in store.Journal(journal.path).records()] == [
+        "solve|a|margin:clarabel|default", "solve|b|margin:clarabel|default"]
+    assert journal.records()[0] == first
+    assert journal.keys() == {"solve|a|margin:clarabel|default",
+                              "solve|b|margin:clarabel|default"}
+
+
+@pytest.mark.parametrize("tail", [b'{"unit": "solve|c', b'{"unit": "x"}garbage\n'])
+def test_journal_drops_a_torn_last_line(tmp_path, tail):
+    path = tmp_path / "journal.jsonl"
+    store.Journal(path).append(record("solve", [solve_row("a")]))
+    good = path.read_bytes()
+    with open(path, "ab") as handle:
+        handle.write(tail)
+    journal = store.Journal(path)
+    assert journal.dropped == len(tail)
+    assert path.read_bytes() == good
+    assert journal.keys() == {"solve|a|margin:clarabel|default"}
+
+
+def test_journal_refuses_a_damaged_middle_line(tmp_path):
+    path = tmp_path / "journal.jsonl"
+    line = json.dumps(record("solve", [solve_row("a")]))
+    path.write_text(line + "\nnot json\n" + line + "\n")
+    with pytest.raises(store.StoreError, match=r"journal.jsonl: line 2: not JSON"):
+        store.Journal(path).records()
+
+
+def test_journal_refuses_nan(tmp_path):
+    journal = store.Journal(tmp_path / "journal.jsonl")
+    with pytest.raises(ValueError):
+        journal.append({"unit": "u", "x": float("nan")})
+    assert journal.records() == []
+
+
+def test_finite_or_none():
+    assert store.finite_or_none(2) == 2.0
+    assert store.finite_or_none(float("inf")) is None
+    assert store.finite_or_none(float("nan")) is None
+    assert store.finite_or_none(None) is None
+
+
+@pytest.mark.parametrize(("status", "objective", "passed", "verified", "label"), [
+    ("optimal", 0.5, True, False, "feasible"),
+    ("optimal", 0.5, False, False, ""),
+    ("infeasible", -0.5, False, True, "infeasible"),
+    ("infeasible", -0.5, False, False, ""),
+    ("optimal", 5e-7, True, False, "borderline"),
+    ("infeasible", -1e-6, False, True, "borderline"),
+    ("infeasible", None, False, True, "infeasible"),
+    ("timeout", None, False, False, ""),
+])
+def test_truth_label(status, objective, passed, verified, label):
+    row = {"status": status, "objective": objective, "check_passed": passed,
+           "certificate_verified": verified}
+    assert store.truth_label(row) == label
+
+
+def test_tables_fill_labels_from_truth_and_expand_forces():
+    truth = solve_row("a", unit="truth|a", objective=-0.25, status="infeasible",
+                      certificate_given=True, certificate_verified=True)
+    member = solve_row("b-lr0.5", label="feasible", label_source="construction", ratio=0.5)
+    records = [
+        record("truth", [truth]),
+        record("solve", [solve_row("a", solver="barrier:newton"),
+                         solve_row("a", solver="barrier:newton", repeat=1)],
+               forces=[[1.0, 2.0, 3.0], [-1.0, -2.0, -3.0]]),
+        record("solve", [member]),
+    ]
+    tables = store.tables(records)
+    results = tables["results"]
+    assert list(results.columns) == list(store.RESULTS_COLUMNS)
+    assert list(results["label"]) == ["infeasible", "infeasible", "feasible"]
+    assert list(results["label_source"]) == ["margin:clarabel", "margin:clarabel",
+                                             "construction"]
+    assert results["truth_objective"].iloc[0] == -0.25
+    assert pd.isna(results["truth_objective"].iloc[2])
+    assert tables["truth"]["label"].tolist() == ["infeasible"]
+    forces = tables["forces"]
+    assert len(forces) == 6
+    assert forces["value"].tolist() == [1.0, 2.0, 3.0, -1.0, -2.0, -3.0]
+    assert forces["contact"].tolist() == [0, 0, 0, 1, 1, 1]
+    assert forces["component"].tolist() == [0, 1, 2, 0, 1, 2]
+    assert set(forces["solver"]) == {"barrier:newton"}
+    assert tables["tracking"].empty
+    assert list(tables["tracking"].columns) == list(store.TRACKING_COLUMNS)
+
+
+def test_tables_take_tracking_series_and_skip_failed_units():
+    series = {name: [1.0, 2.0] for name in store.TRACKING_COLUMNS}
+    series.update(unit=["u", "u"], instance=["twodisk-rest"] * 2, profile=["w1"] * 2,
+                  law=["paper"] * 2, contact=[0, 1], zeta=[None, 0.5])
+    records = [record("tracking", [], series=series),
+               {**record("tracking", [], series=None), "error": "killed"}]
+    tracking = store.tables(records)["tracking"]
+    assert len(tracking) == 2
+    assert tracking["contact"].tolist() == [0, 1]
+    assert pd.isna(tracking["zeta"].iloc[0]) and tracking["zeta"].iloc[1] == 0.5
+
+
+def test_write_tables_round_trip_through_csv_and_parquet(tmp_path):
+    journal = store.Journal(tmp_path / store.JOURNAL)
+    journal.append(record("solve", [solve_row("a", barrier_cost=None, message="x, \"y\"")],
+                          forces=[[1.0, 0.0, 0.0]]))
+    journal.append(record("solve", [solve_row("b", status="timeout", objective=None,
+                                              check_passed=False)]))
+    written = store.write_tables(tmp_path)
+    for name in store.TABLES:
+        assert (tmp_path / f"{name}.csv").exists() and (tmp_path / f"{name}.parquet").exists()
+    from_parquet = store.read_table(tmp_path, "results")
+    (tmp_path / "results.parquet").unlink()
+    from_csv = store.read_table(tmp_path, "results")
+    for df in (from_parquet, from_csv):
+        pd.testing.assert_frame_equal(df, written["results"])
+    assert from_csv["message"].iloc[0] == 'x, "y"'
+    assert from_csv["status"].tolist() == ["optimal", "timeout"]
+    assert bool(from_csv["check_passed"].iloc[0]) and not bool(from_csv["check_passed"].iloc[1])
+
+
+def test_read_table_faults(tmp_path):
+    with pytest.raises(store.StoreError, match="results.csv: missing"):
+        store.read_table(tmp_path, "results", required=True)
+    assert store.read_table(tmp_path, "forces").empty
+    pd.DataFrame({"unit": ["x"]}).to_csv(tmp_path / "results.csv", index=False)
+    with pytest.raises(store.StoreError, match="missing columns run_id"):
+        store.read_table(tmp_path, "results")
+    with pytest.raises(store.StoreError, match="no such run folder"):
+        store.load_run(tmp_path / "nope")
+
+
+def test_run_json_is_written_atomically_and_read_back(tmp_path):
+    assert store.read_run_json(tmp_path) == {}
+    store.write_run_json(tmp_path, {"run_id": "x", "value": np.float64(1.0).item()})
+    assert store.read_run_json(tmp_path) == {"run_id": "x", "value": 1.0}
+    assert not list(tmp_path.glob("*.tmp"))
+    (tmp_path / "run.json").write_text("{")
+    with pytest.raises(store.StoreError, match="run.json: unreadable"):
+        store.read_run_json(tmp_path)
