@@ -1,0 +1,38 @@
+"""The ``report`` command: ``gfobench report RUN [-o DIR]``.
+
+Writes ``index.html`` (self-contained, offline) and one CSV per table into DIR (default
+``RUN/report``) and prints the path of ``index.html``. A missing or unreadable run folder
+prints one line per fault on stderr and exits with code 2, never a traceback. The report
+modules are imported inside the command, so ``gfobench --help`` stays fast.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+
+def report(
+    run: Annotated[Path, typer.Argument(help="The run folder, e.g. results/runs/<id>.")],
+    out: Annotated[
+        Path | None,
+        typer.Option("--out", "-o", help="Folder of the report [default: RUN/report]."),
+    ] = None,
+) -> None:
+    """HTML + CSV report of a stored run; prints the path of index.html."""
+    from gfobench.benchmarks import reporting
+
+    try:
+        index = reporting.write_run_report(run, out)
+    except reporting.ReportInputError as error:
+        for line in str(error).splitlines():
+            typer.echo(" ".join(line.split()), err=True)
+        raise typer.Exit(2) from None
+    typer.echo(str(index))
+
+
+def register(app: typer.Typer) -> None:
+    """Add the ``report`` command to ``app``."""
+    app.command("report")(report)

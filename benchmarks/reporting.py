@@ -1,0 +1,776 @@
+"""The report of a stored run: its folder read (docs/runs.md), its tables and series
+computed with :mod:`gfobench.benchmarks.metrics` and :mod:`gfobench.benchmarks.paper`,
+and handed to :mod:`gfobench.report` to render.
+
+Sections, in order and under stable titles: the run, the summary per solver, agreement,
+feasibility, timing, scaling and the paper. A section without data in the run says so.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from gfobench.report import (
+    Highlight,
+    Highlights,
+    Panel,
+    Paragraph,
+    Plot,
+    Report,
+    Section,
+    Table,
+    Trace,
+    write_report,
+)
+
+from . import metrics, paper, store
+
+#: the gaps drawn on log axes are clipped from below at this value (a gap of 0 included)
+GAP_FLOOR = 1e-16
+#: the formulations, in the order the report shows them
+FORMULATIONS = ("barrier", "margin", "pyramid-lp", "pyramid-qp")
+#: the paper's procedure and its phase-I variant, set side by side
+PAPER_PROCEDURE = ("barrier:newton", "barrier:newton-phase1")
+COLD_COLOR, WARM_COLOR = "#2f6fbd", "#e07a1f"
+
+
+class ReportInputError(ValueError):
+    """A run folder that cannot be reported, or a report folder that cannot be written;
+    one line per fault (file and rule)."""
+
+
+def plain(frame: pd.DataFrame) -> pd.DataFrame:
+    """``frame`` with numpy dtypes: nullable booleans as bool (missing: False), nullable
+    numbers as float (missing: NaN), text as str (missing: empty)."""
+    out = {}
+    for column in frame.columns:
+        values = frame[column]
+        dtype = str(values.dtype)
+        if dtype == "boolean":
+            out[column] = values.fillna(False).astype(bool)
+        elif dtype == "Int64" and not values.isna().any():
+            out[column] = values.astype("int64")
+        elif dtype in ("Float64", "Int64"):
+            out[column] = values.astype("float64")
+        elif dtype in ("string", "str", "object"):
+            out[column] = values.astype("string").fillna("").astype(object)
+        else:
+            out[column] = values
+    return pd.DataFrame(out, index=frame.index)
+
+
+def in_section(results: pd.DataFrame, section: str) -> pd.DataFrame:
+    """The rows whose ``sections`` list holds ``section``."""
+    mask = results["sections"].str.split(";").map(lambda names: section in names)
+    return results[mask.astype(bool)]
+
+
+# -- the run --------------------------------------------------------------------------
+
+
+def _flatten(prefix: str, value, rows: list[tuple[str, str]]) -> None:
+    if isinstance(value, dict):
+        for key in value:
+            _flatten(f"{prefix}.{key}" if prefix else str(key), value[key], rows)
+    elif isinstance(value, list):
+        rows.append((prefix, ", ".join(
+            "/".join(map(str, v)) if isinstance(v, list) else str(v) for v in value
+        )))
+    else:
+        rows.append((prefix, "" if value is None else str(value)))
+
+
+def _run_facts(info: dict, results: pd.DataFrame) -> list[Highlight]:
+    env = info.get("environment", {}) or {}
+    executor = info.get("executor", {}) or {}
+    parallel = int(results["parallel"].max()) if len(results) else 1
+    workers = executor.get("workers") or parallel
+    timings = (f"timings taken {parallel} units at a time" if parallel > 1
+               else "timings taken one unit at a time")
+    settings = sorted(results["settings"].unique()) if len(results) else []
+    return [
+        Highlight("suite", str(info.get("suite", "—")), str(info.get("run_id", ""))),
+        Highlight("date", str(info.get("started", "—"))[:10],
+                  f"started {info.get('started', '—')}"),
+        Highlight("commit", str(env.get("git_commit") or "unknown")[:8],
+                  ("with local changes; " if env.get("git_dirty") else "")
+                  + f"Python {env.get('python', '—')}"),
+        Highlight("machine", f"{env.get('cores', '—')} cores", str(env.get("cpu", "—"))),
+        Highlight("parallelism", f"{workers} × {executor.get('kind', '—')}", timings),
+        Highlight("solves", f"{len(results)}",
+                  f"{results['instance'].nunique()} instances × "
+                  f"{results['solver'].nunique()} solvers; profiles "
+                  + (", ".join(settings) or "—")),
+    ]
+
+
+def run_section(meta: dict, results: pd.DataFrame) -> Section:
+    """The run (``meta`` is its run.json): date, commit, machine, package versions,
+    profiles, parallelism."""
+    rows: list[tuple[str, str]] = []
+    info = {k: v for k, v in meta.items() if k not in ("solvers", "unsupported")}
+    env = dict(info.pop("environment", {}) or {})
+    packages = env.pop("packages", {}) or {}
+    _flatten("", info, rows)
+    _flatten("environment", env, rows)
+    facts = pd.DataFrame(rows, columns=["field", "value"])
+    versions = pd.DataFrame(
+        sorted((str(k), "" if v is None else str(v)) for k, v in packages.items()),
+        columns=["package", "version"],
+    )
+    solvers = pd.DataFrame(
+        sorted((str(k), "" if v is None else str(v))
+               for k, v in (meta.get("solvers") or {}).items()),
+        columns=["solver", "backend_version"],
+    )
+    unsupported = pd.DataFrame(
+        [list(map(str, pair))[:2] for pair in meta.get("unsupported") or []],
+        columns=["instance", "solver"],
+    )
+    return Section(
+        "run",
+        "The run",
+        (
+            Highlights(tuple(_run_facts(meta, results))),
+            Table("run", "Provenance", facts, "run.json, flattened.", folded=True),
+            Table("packages", "Package versions", versions, folded=True),
+            Table("solvers", "Solvers and backend versions", solvers, folded=True),
+            Table("unsupported", "Not run: contact models a solver does not support",
+                  unsupported, "Listed, never counted as failures.",
+                  empty="Every solver supports every instance of this run.", folded=True),
+        ),
+    )
+
+
+# -- the paper ------------------------------------------------------------------------
+
+#: how a tracking law is named in the report
+LAW_NAMES = {"paper": "paper's law (ζ clamped)", "predictor": "corrected predictor"}
+#: colours of the tracked series: (law, finest sample time?) → colour
+LAW_COLORS = {
+    ("paper", False): "#e07a1f", ("paper", True): "#f0b27a",
+    ("predictor", False): "#2f6fbd", ("predictor", True): "#7fb0e6",
+}
+EXACT_COLOR = "#22303c"
+CLAIM_COLOR = "#c03a5b"
+FIGURE_NUMBERS = {"rest": 4, "w1": 5, "w2": 6}
+PROFILE_TITLES = {"rest": "at rest", "w1": "under w1 = (0, 0, −10 N)",
+                  "w2": "under w2 = (−6 N, 0, 0)"}
+#: tracking panels: (column of the tracked value, its exact column, contact or None, title)
+TRACKING_PANELS = (
+    ("squeeze", "exact_squeeze", None, "squeeze (n₁·p₁ + n₂·p₂)/2 [N]"),
+    ("normal_force", "exact_normal_force", 0, "normal force n₁·p₁, contact 1 [N]"),
+    ("normal_force", "exact_normal_force", 1, "normal force n₂·p₂, contact 2 [N]"),
+    ("grad_norm", None, None, "‖∂V/∂y‖ after each update"),
+    ("force_norm", "exact_force_norm", 0, "‖p₁‖, contact 1 [N]"),
+    ("force_norm", "exact_force_norm", 1, "‖p₂‖, contact 2 [N]"),
+)
+
+
+def _series(frame: pd.DataFrame, column: str, contact: int | None) -> pd.DataFrame:
+    rows = frame if contact is None else frame[frame["contact"] == contact]
+    rows = rows.drop_duplicates("time") if contact is None else rows
+    return rows.sort_values("time")[["time", column]]
+
+
+def tracking_plot(tracking: pd.DataFrame, profile: str) -> Plot:
+    """Fig. 4, 5 or 6 of the paper from the tracking data of ``profile``: every tracked
+    series against the exact optimum, and the paper's number over the window it describes.
+    """
+    data = tracking[tracking["profile"] == profile]
+    claim = next(c for c in paper.CLAIMS if c.profile == profile)
+    start, end = paper.plateau(profile)
+    traces = []
+    finest = data["dt"].min() if len(data) else np.nan
+    dts = sorted(data["dt"].unique(), reverse=True)
+    exact_rows = data[(data["dt"] == finest)]
+    exact_rows = exact_rows[exact_rows["law"] == exact_rows["law"].min()] if len(data) else data
+    for index, (column, exact, contact, _) in enumerate(TRACKING_PANELS):
+        if exact is not None and len(exact_rows):
+            s = _series(exact_rows, exact, contact)
+            traces.append(Trace("exact optimum", s["time"].to_numpy(), s[exact].to_numpy(),
+                                panel=index, color=EXACT_COLOR, width=3.5, dash="solid"))
+        for law in sorted(data["law"].unique()):
+            for dt in dts:
+                rows = data[(data["law"] == law) & (data["dt"] == dt)]
+                s = _series(rows, column, contact)
+                name = f"{LAW_NAMES.get(law, law)}, Δt {1000 * dt:g} ms"
+                color = LAW_COLORS.get((law, bool(dt == finest and len(dts) > 1)), "")
+                traces.append(Trace(name, s["time"].to_numpy(), s[column].to_numpy(),
+                                    panel=index, color=color, width=1.8))
+        if exact is not None and len(data):
+            traces.append(Trace(f"the paper's ≈{claim.value:g} N", np.array([start, end]),
+                                np.array([claim.value, claim.value]), panel=index,
+                                color=CLAIM_COLOR, dash="dot", width=2.5))
+    panels = tuple(
+        Panel(title, "time [s]", "" if column != "grad_norm" else "‖∂V/∂y‖",
+              log_y=column == "grad_norm")
+        for column, _, _, title in TRACKING_PANELS
+    )
+    number = FIGURE_NUMBERS[profile]
+    return Plot(
+        f"paper-fig{number}-{profile}",
+        f"Fig. {number} reproduced: two-disk hand {PROFILE_TITLES[profile]}, 25 s",
+        panels,
+        tuple(traces) if len(data) else (),
+        caption=(
+            "Tracked by the paper's law and by the corrected predictor at each sample time, "
+            "against the exact optimum at every sample; the dotted segment is the paper's "
+            "number over the time it describes. Lines are thinned for display (min and max "
+            "per bucket); the tables use every sample."
+        ),
+        columns=3,
+        height=260,
+        empty=f"This run has no tracking data for the {profile} profile "
+        "(the tracking suite records it).",
+    )
+
+
+def _paper_highlights(claims: pd.DataFrame, plateaus: pd.DataFrame,
+                      static: pd.DataFrame, updates: pd.DataFrame) -> Highlights:
+    items = []
+    for claim in paper.CLAIMS:
+        row = claims[claims["claim"] == claim.quote].iloc[0]
+        values = plateaus[plateaus["profile"] == claim.profile]
+        if values.empty:
+            values = static[static["instance"] == claim.instance]
+        value = f"{values.iloc[0]['squeeze_N']:.4g} N" if len(values) else "—"
+        note = f"paper ≈{claim.value:g} N; matching: {row['matches']}"
+        if row["closest"]:
+            note += f"; closest: {row['closest']}"
+        items.append(Highlight(
+            f"squeeze {PROFILE_TITLES[claim.profile].split(' = ')[0]}", value, note,
+        ))
+    if len(updates):
+        fastest = updates.sort_values("median_us").iloc[0]
+        items.append(Highlight(
+            "time per update", f"{fastest['median_us']:.3g} µs",
+            f"median ({LAW_NAMES.get(fastest['law'], fastest['law'])}); the paper: 50 ms",
+        ))
+    return Highlights(tuple(items))
+
+
+def paper_section(results: pd.DataFrame, forces: pd.DataFrame,
+                  tracking: pd.DataFrame) -> Section:
+    """The paper: the two-disk optimum, Figs. 4–6 from the tracking data, tracking errors,
+    time per update and the claims table."""
+    static = paper.twodisk_optimum(results, forces)
+    plateaus = paper.exact_plateaus(tracking)
+    errors = paper.tracking_errors(tracking)
+    updates = paper.update_times(tracking)
+    claims = paper.claims_table(static, plateaus, updates, errors, results)
+    blocks = [
+        Paragraph(
+            "Bicchi, Prattichizzo and Antognetti, \"Optimization of internal forces in "
+            "force-closure grasps\", §7: a two-disk hand holds a ball with two hard "
+            "fingers (μ 0.8, fmin 1 N, fmax 10 N, unit weights). The paper reports one "
+            "number per experiment without naming the quantity plotted; we compare it "
+            "with the squeeze and with each contact's normal force and ‖p‖, and call a "
+            f"quantity matching within ±{100 * paper.MATCH_RTOL:g} %. The model is never "
+            "tuned to match."
+        ),
+        _paper_highlights(claims, plateaus, static, updates),
+        Table("paper_twodisk", "Two-disk optimum of each barrier solver (static solves)",
+              static, "First cold solve at default that passed the checker; forces [N].",
+              empty="This run solved no two-disk instance with a barrier solver."),
+        Table("paper_plateaus", "Exact optimum on each disturbance's plateau (tracking)",
+              plateaus, "Median over the samples where the disturbance is fully on [N].",
+              empty="This run has no tracking data."),
+        *(tracking_plot(tracking, claim.profile) for claim in paper.CLAIMS),
+        Table("paper_tracking_errors", "Tracking errors against the exact optimum", errors,
+              "Per profile, sample time and law: absolute errors [N] over all samples.",
+              empty="This run has no tracking data."),
+        Table("paper_update_times", "Time per tracking update", updates,
+              "Wall time of one update [µs]; the paper: one optimization each 50 ms on an "
+              "Intel Pentium.", empty="This run has no tracking data."),
+        Table("paper_claims", "What the paper claims against what this run measured",
+              claims, f"Matching: within ±{100 * paper.MATCH_RTOL:g} % of the paper's "
+              "number. Errata: DESIGN.md."),
+    ]
+    has_data = len(static) or len(tracking)
+    return Section(
+        "paper",
+        "The paper: the two-disk hand (§7)",
+        tuple(blocks),
+        empty="" if has_data else "This run has neither two-disk solves nor tracking data "
+        "(the paper's instances are in the smoke, default and tracking suites).",
+    )
+
+
+# -- summary per solver ---------------------------------------------------------------
+
+
+def _solver_order(frame: pd.DataFrame) -> pd.DataFrame:
+    """Rows by formulation (in :data:`FORMULATIONS` order), then solver id."""
+    formulation = frame["solver"].str.split(":").str[0]
+    rank = formulation.map({f: k for k, f in enumerate(FORMULATIONS)}).fillna(len(FORMULATIONS))
+    return frame.assign(_rank=rank).sort_values(["_rank", "solver"]).drop(columns="_rank")
+
+
+def summary_table(results: pd.DataFrame, forces: pd.DataFrame) -> pd.DataFrame:
+    """Per solver: verdicts, success and correct rates, borderline, failed and timed-out
+    verdicts, the shifted geometric mean of cold solve time [ms] (and normalized, the best
+    solver 1) and the worst agreement gap."""
+    columns = ["solver", "verdicts", "success_rate", "correct_rate", "borderline", "failed",
+               "timeout", "sgm_solve_ms", "sgm_normalized", "worst_gap"]
+    if results.empty:
+        return pd.DataFrame(columns=columns)
+    rates = metrics.rates(results)
+    sgm = metrics.shifted_geomean(results)[["solver", "shifted_geomean_s", "normalized"]]
+    worst = metrics.worst_gap(metrics.agreement(results, forces))
+    out = rates.merge(sgm, on="solver", how="left").merge(worst, on="solver", how="left")
+    out["sgm_solve_ms"] = 1000.0 * out["shifted_geomean_s"]
+    out = out.rename(columns={"normalized": "sgm_normalized"})
+    return _solver_order(out[columns]).reset_index(drop=True)
+
+
+def _worst_required(table: pd.DataFrame) -> Highlight:
+    """The worst agreement gap among the solvers held to the tolerance."""
+    required = table[table["solver"].str.split(":").str[1].isin(metrics.INTERIOR_POINT)
+                     & table["worst_gap"].notna()]
+    if required.empty:
+        return Highlight("worst required gap", "—", "no interior-point solver compared")
+    worst = required.loc[required["worst_gap"].idxmax()]
+    return Highlight("worst required gap", f"{worst['worst_gap']:.2g}",
+                     f"{worst['solver']}; interior-point backends must stay ≤ "
+                     f"{metrics.AGREEMENT_TOL:g}")
+
+
+def summary_section(results: pd.DataFrame, forces: pd.DataFrame) -> Section:
+    """Summary per solver, sortable, with its rates drawn."""
+    table = summary_table(results, forces)
+    traces = (
+        Trace("success rate", tuple(table["solver"]), table["success_rate"].to_numpy(float),
+              style="bar", color="#2a9d8f"),
+        Trace("correct rate", tuple(table["solver"]), table["correct_rate"].to_numpy(float),
+              style="bar", color="#7b5ea7"),
+    )
+    cards = []
+    if len(table):
+        fastest = table.loc[table["sgm_solve_ms"].idxmin()]
+        scored = table["success_rate"].notna()
+        cards = [
+            Highlight("solvers", str(len(table)), f"{int(table['verdicts'].sum())} verdicts"),
+            Highlight("all verdicts right", str(int((table.loc[scored, "success_rate"] == 1)
+                                                    .sum())),
+                      f"of {int(scored.sum())} solvers scored on labelled instances"),
+            Highlight("fastest (shifted geo. mean)", str(fastest["solver"]),
+                      f"{fastest['sgm_solve_ms']:.3g} ms per cold solve"),
+            _worst_required(table),
+        ]
+    return Section(
+        "summary",
+        "Summary per solver",
+        (
+            Highlights(tuple(cards)),
+            Table(
+                "summary", "Summary per solver", table,
+                "Click a header to sort. Rates over first cold solves; success: the verdict "
+                "matches the ground truth and optimal forces pass the checker; correct: the "
+                "claim survives the checker. Shifted geometric mean of cold solve time, shift "
+                f"{1000 * metrics.TIME_SHIFT_S:g} ms, unsolved problems at the time limit.",
+                percent=("success_rate", "correct_rate"),
+            ),
+            Plot("summary-rates", "Success and correct rate per solver",
+                 (Panel("", "", "rate"),), traces if len(table) else (), height=340),
+        ),
+        empty="" if len(results) else "This run holds no solves.",
+    )
+
+
+# -- agreement ------------------------------------------------------------------------
+
+
+def agreement_worst(table: pd.DataFrame) -> pd.DataFrame:
+    """Per formulation and solver: problems compared, worst objective and forces gaps,
+    whether it is held to the tolerance, and how many of its gaps exceed it."""
+    columns = ["formulation", "solver", "compared", "worst_objective_gap", "worst_forces_gap",
+               "required", "disagreements"]
+    if table.empty:
+        return pd.DataFrame(columns=columns)
+    gap = table[["objective_gap", "forces_gap"]].max(axis=1, skipna=True)
+    t = table.assign(_gap=gap, _over=gap > metrics.AGREEMENT_TOL)
+    g = t.groupby(["formulation", "solver"])
+    out = pd.DataFrame({
+        "compared": g["_gap"].count(),
+        "worst_objective_gap": g["objective_gap"].max(),
+        "worst_forces_gap": g["forces_gap"].max(),
+        "required": g["required"].first().astype(bool),
+        "disagreements": g["_over"].sum().astype(int),
+    }).reset_index()
+    return _solver_order(out[columns]).reset_index(drop=True)
+
+
+def agreement_section(results: pd.DataFrame, forces: pd.DataFrame) -> Section:
+    """Agreement per formulation against the best checker-passing result."""
+    table = metrics.agreement(results, forces) if len(results) else pd.DataFrame(
+        columns=["formulation", "instance", "settings", "solver", "status", "objective",
+                 "reference", "reference_solver", "objective_gap", "forces_gap", "required",
+                 "agrees"])
+    worst = agreement_worst(table)
+    present = [f for f in FORMULATIONS if f in set(table["formulation"])]
+    traces = []
+    for index, formulation in enumerate(present):
+        rows = table[(table["formulation"] == formulation)]
+        gap = rows[["objective_gap", "forces_gap"]].max(axis=1, skipna=True)
+        rows = rows.assign(_gap=gap).dropna(subset=["_gap"])
+        for solver, g in rows.groupby("solver", sort=True):
+            traces.append(Trace(
+                solver, tuple(g["solver"]), np.maximum(g["_gap"].to_numpy(float), GAP_FLOOR),
+                panel=index, style="markers",
+                hover=tuple(f"{i} · {s} · gap {v:.3g}" for i, s, v in
+                            zip(g["instance"], g["settings"], g["_gap"], strict=True)),
+            ))
+    for index, formulation in enumerate(present):
+        solvers = sorted(table.loc[table["formulation"] == formulation, "solver"].unique())
+        traces.append(Trace(f"tolerance {metrics.AGREEMENT_TOL:g}", (solvers[0], solvers[-1]),
+                            (metrics.AGREEMENT_TOL,) * 2, panel=index, color="#8a96a3",
+                            dash="dash", width=1.5))
+    panels = tuple(Panel(f, "", "relative gap", log_y=True) for f in present)
+    return Section(
+        "agreement",
+        "Agreement per formulation",
+        (
+            Paragraph(
+                "Each first cold solve against the best checker-passing result of its "
+                "formulation on the same instance and settings: barrier and pyramid-qp by "
+                "objective and forces, margin and pyramid-lp by s*. Gaps are relative "
+                "(|x − x_ref| / max(|x_ref|, 1)); interior-point backends must agree to "
+                f"{metrics.AGREEMENT_TOL:g}, the others are measured and reported."
+            ),
+            Table("agreement_worst", "Worst gap per formulation and solver", worst,
+                  f"disagreements: gaps above {metrics.AGREEMENT_TOL:g}."),
+            Plot("agreement-gaps", "Gap to the best result, every instance", panels,
+                 tuple(traces), f"One marker per instance; gaps below {GAP_FLOOR:g} drawn "
+                 "at it. Hover for the instance.", columns=2, height=300),
+            Table("agreement", "Every gap", table, "One row per formulation × instance × "
+                  "settings × solver.", folded=True),
+        ),
+        empty="" if len(table) else "This run holds no solves to compare.",
+    )
+
+
+# -- feasibility ----------------------------------------------------------------------
+
+
+def confusion_table(results: pd.DataFrame) -> pd.DataFrame:
+    """Per solver and ground truth, the count of each verdict (wide form; truth classes
+    with no instance left out)."""
+    columns = ["solver", "truth", *metrics.VERDICTS, "total"]
+    counts = metrics.confusion(results)
+    if counts.empty:
+        return pd.DataFrame(columns=columns)
+    wide = counts.pivot_table(index=["solver", "label"], columns="verdict", values="count",
+                              aggfunc="sum", fill_value=0)
+    wide = wide.reindex(columns=list(metrics.VERDICTS), fill_value=0).reset_index()
+    wide = wide.rename(columns={"label": "truth"})
+    wide["total"] = wide[list(metrics.VERDICTS)].sum(axis=1)
+    wide = wide[wide["total"] > 0]
+    order = {"feasible": 0, "infeasible": 1, "borderline": 2}
+    wide = _solver_order(wide.assign(_t=wide["truth"].map(order)).sort_values(["solver", "_t"]))
+    return wide[columns].reset_index(drop=True)
+
+
+def paper_procedure_table(results: pd.DataFrame) -> pd.DataFrame:
+    """The paper's procedure beside its phase-I variant on every labelled instance both ran:
+    verdict, certificate verified, cold solve time [ms]."""
+    a, b = (s.split(":")[1] for s in PAPER_PROCEDURE)
+    columns = ["instance", "ratio", "label", f"{a}_status", f"{a}_certificate_verified",
+               f"{a}_solve_ms", f"{b}_status", f"{b}_certificate_verified", f"{b}_solve_ms"]
+    v = metrics.verdicts(results)
+    v = v[v["label"].isin(["feasible", "infeasible", "borderline"])]
+    sides = []
+    for solver in PAPER_PROCEDURE:
+        side = v[v["solver"] == solver].set_index(["instance", "settings"])
+        name = solver.split(":")[1]
+        sides.append(pd.DataFrame({
+            f"{name}_status": side["status"],
+            f"{name}_certificate_verified": side["certificate_verified"],
+            f"{name}_solve_ms": 1000.0 * side["solve_time_s"].astype(float),
+            "ratio": side["ratio"] if "ratio" in side else np.nan,
+            "label": side["label"],
+        }))
+    if any(side.empty for side in sides):
+        return pd.DataFrame(columns=columns)
+    both = sides[0].drop(columns=["ratio", "label"]).join(sides[1], how="inner")
+    both = both.reset_index().sort_values(["label", "ratio", "instance"])
+    return both[columns].reset_index(drop=True)
+
+
+def _verdict_traces(confusion: pd.DataFrame) -> tuple[list[Trace], list[Panel]]:
+    colors = {"optimal": "#2a9d8f", "infeasible-verified": "#2f6fbd",
+              "infeasible-claimed": "#9fc3ea", "failed": "#c03a5b", "timeout": "#8c6d31"}
+    truths = [t for t in ("feasible", "infeasible", "borderline")
+              if t in set(confusion["truth"])]
+    traces = []
+    for index, truth in enumerate(truths):
+        rows = confusion[confusion["truth"] == truth]
+        for verdict in metrics.VERDICTS:
+            traces.append(Trace(verdict, tuple(rows["solver"]),
+                                rows[verdict].to_numpy(float), panel=index, style="bar",
+                                color=colors[verdict]))
+    panels = [Panel(f"truth: {t}", "", "verdicts") for t in truths]
+    return traces, panels
+
+
+def feasibility_section(results: pd.DataFrame) -> Section:
+    """Feasibility: confusion per solver, verified against claimed infeasibility, the
+    instances each got wrong, the paper's procedure beside its phase-I variant."""
+    confusion = confusion_table(results)
+    wrong = metrics.wrong(results) if len(results) else pd.DataFrame()
+    procedure = paper_procedure_table(results)
+    traces, panels = _verdict_traces(confusion)
+    infeasible = results["label"].eq("infeasible").any() if len(results) else False
+    return Section(
+        "feasibility",
+        "Feasibility",
+        (
+            Paragraph(
+                "Ground truth: load-ratio members by construction (r < 1 feasible, r > 1 "
+                "infeasible), other instances by margin:clarabel at default (|s*| ≤ 1e-6 "
+                "borderline, scored apart). Infeasibility with a certificate the checker "
+                "verified is counted apart from infeasibility merely claimed."
+                + ("" if infeasible else " This run has no infeasible instance.")
+            ),
+            Plot("feasibility-verdicts", "Verdicts per solver by ground truth",
+                 tuple(panels), tuple(traces), "Stacked counts of first cold solves.",
+                 columns=max(1, len(panels)), height=340, stacked=True),
+            Table("feasibility_confusion", "Confusion per solver", confusion,
+                  "Ground truth × verdict; infeasible-verified: with a verified certificate."),
+            Table("feasibility_wrong", "Instances each solver got wrong", wrong,
+                  "Verdicts that miss the ground truth (optimal forces that fail the "
+                  "checker included).", empty="No solver got an instance wrong."),
+            Table("feasibility_paper_procedure",
+                  "The paper's procedure (barrier:newton) beside barrier:newton-phase1",
+                  procedure, "Verdict, certificate and cold solve time on every labelled "
+                  "instance both ran.",
+                  empty="This run did not run both barrier:newton and barrier:newton-phase1 "
+                  "on labelled instances."),
+        ),
+        empty="" if len(confusion) else "This run has no instance with a known ground truth.",
+    )
+
+
+# -- timing ---------------------------------------------------------------------------
+
+
+def timing_table(results: pd.DataFrame) -> pd.DataFrame:
+    """Per solver: shifted geometric means [ms] of cold solve and cold setup time over the
+    problems each covers (warm solves: :func:`cold_warm_table`)."""
+    columns = ["solver", "problems", "solved", "sgm_solve_cold_ms", "sgm_setup_cold_ms",
+               "sgm_normalized"]
+    if results.empty:
+        return pd.DataFrame(columns=columns)
+    cold = metrics.shifted_geomean(results)
+    setup = metrics.shifted_geomean(results, column="setup_time_s")
+    out = cold.rename(columns={"normalized": "sgm_normalized"}).assign(
+        sgm_solve_cold_ms=1000.0 * cold["shifted_geomean_s"])
+    out = out.merge(setup[["solver", "shifted_geomean_s"]].rename(
+        columns={"shifted_geomean_s": "_setup"}), on="solver", how="left")
+    out["sgm_setup_cold_ms"] = 1000.0 * out["_setup"]
+    return _solver_order(out[columns]).reset_index(drop=True)
+
+
+def cold_warm_table(results: pd.DataFrame) -> pd.DataFrame:
+    """Per solver with warm solves: median cold and warm solve time [ms] over the problems
+    solved both ways (medians of per-problem medians) and the speed-up."""
+    columns = ["solver", "problems", "median_cold_ms", "median_warm_ms", "speedup"]
+    medians = metrics.time_medians(results)
+    if medians.empty or not medians["warm"].astype(bool).any():
+        return pd.DataFrame(columns=columns)
+    wide = medians.pivot_table(index=["solver", "instance", "settings"], columns="warm",
+                               values="solve_time_s").dropna()
+    if wide.empty:
+        return pd.DataFrame(columns=columns)
+    g = wide.groupby("solver")
+    out = pd.DataFrame({
+        "problems": g.size(),
+        "median_cold_ms": 1000.0 * g[False].median(),
+        "median_warm_ms": 1000.0 * g[True].median(),
+    }).reset_index()
+    out["speedup"] = out["median_cold_ms"] / out["median_warm_ms"]
+    return _solver_order(out[columns]).reset_index(drop=True)
+
+
+def _profile_traces(results: pd.DataFrame) -> list[Trace]:
+    traces = []
+    for index, column in enumerate(("solve_time_s", "setup_time_s")):
+        profile = metrics.performance_profile(results, column=column)
+        for solver, g in _solver_order(profile).groupby("solver", sort=False):
+            tau = g["tau"].to_numpy(float)
+            fraction = g["fraction"].to_numpy(float)
+            tau = np.append(tau, max(tau.max() * 2.0, 10.0))
+            fraction = np.append(fraction, fraction[-1])
+            traces.append(Trace(solver, tau, fraction, panel=index, style="step"))
+    return traces
+
+
+def _distribution_traces(results: pd.DataFrame) -> list[Trace]:
+    cold = _solver_order(results[~results["warm"] & results["status"].isin(
+        ["optimal", "infeasible"])])
+    traces = []
+    for index, column in enumerate(("solve_time_s", "setup_time_s")):
+        for solver, g in cold.groupby("solver", sort=False):
+            values = g[column].to_numpy(float)
+            traces.append(Trace(solver, (), 1000.0 * values[values > 0], panel=index,
+                                style="box"))
+    return traces
+
+
+def timing_section(results: pd.DataFrame) -> Section:
+    """Timing: performance profiles, distributions of solve and setup time, cold against
+    warm."""
+    table = timing_table(results)
+    cold_warm = cold_warm_table(results)
+    bars = (
+        Trace("cold", tuple(cold_warm["solver"]), cold_warm["median_cold_ms"].to_numpy(float),
+              style="bar", color=COLD_COLOR),
+        Trace("warm", tuple(cold_warm["solver"]), cold_warm["median_warm_ms"].to_numpy(float),
+              style="bar", color=WARM_COLOR),
+    )
+    parallel = int(results["parallel"].max()) if "parallel" in results and len(results) else 1
+    note = (f" Timings were taken with {parallel} units running at the same time."
+            if parallel > 1 else " Timings were taken one unit at a time.")
+    return Section(
+        "timing",
+        "Timing",
+        (
+            Paragraph(
+                "Setup (building the model) and solve (the solve alone; the backend's own "
+                "figure where it reports one) apart, cold and warm apart. Per problem the "
+                "median over repeats; a problem a solver did not solve counts at the time "
+                "limit in shifted geometric means and as never solved in the profiles."
+                + note
+            ),
+            Table("timing", "Shifted geometric means per solver", table,
+                  f"[ms], shift {1000 * metrics.TIME_SHIFT_S:g} ms; normalized: the fastest "
+                  "solver's cold solve time is 1."),
+            Plot("timing-profiles", "Performance profiles (Dolan–Moré)",
+                 (Panel("solve time, cold", "τ (time over the fastest solver's)",
+                        "fraction of problems", log_x=True),
+                  Panel("setup time, cold", "τ (time over the fastest solver's)",
+                        "fraction of problems", log_x=True)),
+                 tuple(_profile_traces(results)) if len(results) else (),
+                 "The fraction of problems each solver solves within τ times the best time.",
+                 columns=2),
+            Plot("timing-distributions", "Distributions of solve and setup time",
+                 (Panel("solve time, cold [ms]", "", "ms", log_y=True),
+                  Panel("setup time, cold [ms]", "", "ms", log_y=True)),
+                 tuple(_distribution_traces(results)) if len(results) else (),
+                 "Every cold solve that answered (optimal or infeasible).", columns=2),
+            Plot("timing-cold-warm", "Cold against warm solves",
+                 (Panel("", "", "median solve time [ms]", log_y=True),),
+                 bars if len(cold_warm) else (),
+                 "Median over problems solved both ways of the per-problem medians.",
+                 empty="This run has no warm solves (the perf section records them)."),
+            Table("timing_cold_warm", "Cold against warm solve time", cold_warm,
+                  "[ms]; speedup: cold over warm.",
+                  empty="This run has no warm solves (the perf section records them)."),
+        ),
+        empty="" if len(results) else "This run holds no solves.",
+    )
+
+
+# -- scaling --------------------------------------------------------------------------
+
+
+def scaling_points(results: pd.DataFrame) -> pd.DataFrame:
+    """Per solver and number of contacts n: the median over the scaling instances of the
+    median cold solve time [s], and how many instances were solved."""
+    columns = ["solver", "n_contacts", "instances", "median_solve_time_s"]
+    rows = in_section(results, "scaling") if len(results) else results
+    if rows.empty:
+        return pd.DataFrame(columns=columns)
+    times = metrics.problem_times(rows)
+    times = times[times["solved"] & times["time_s"].gt(0)]
+    sizes = rows.drop_duplicates("instance").set_index("instance")["n_contacts"]
+    times = times.assign(n_contacts=times["instance"].map(sizes).astype(int))
+    g = times.groupby(["solver", "n_contacts"])
+    out = pd.DataFrame({"instances": g.size(), "median_solve_time_s": g["time_s"].median()})
+    return _solver_order(out.reset_index())[columns].reset_index(drop=True)
+
+
+def scaling_section(results: pd.DataFrame) -> Section:
+    """Scaling: solve time against the number of contacts, log-log, with fitted slopes."""
+    points = scaling_points(results)
+    slopes = metrics.loglog_slopes(results) if len(points) else pd.DataFrame(
+        columns=["solver", "slope", "intercept", "sizes", "n_min", "n_max"])
+    slopes = _solver_order(slopes).reset_index(drop=True) if len(slopes) else slopes
+    traces = []
+    for solver, g in points.groupby("solver", sort=False):
+        n = g["n_contacts"].to_numpy(float)
+        traces.append(Trace(solver, n, 1000.0 * g["median_solve_time_s"].to_numpy(float),
+                            style="lines+markers"))
+        fit = slopes[slopes["solver"] == solver]
+        if len(fit):
+            a, b = float(fit["intercept"].iloc[0]), float(fit["slope"].iloc[0])
+            ends = np.array([n.min(), n.max()])
+            traces.append(Trace(solver, ends, 1000.0 * np.exp(a + b * np.log(ends)),
+                                dash="dot", width=1.2))
+    return Section(
+        "scaling",
+        "Scaling",
+        (
+            Plot("scaling-loglog", "Solve time against the number of contacts",
+                 (Panel("", "number of contacts n", "median cold solve time [ms]",
+                        log_x=True, log_y=True),),
+                 tuple(traces), "One line per solver; dotted: the least-squares fit "
+                 "log t = a + b log n.", height=440),
+            Table("scaling_slopes", "Fitted log-log slopes", slopes,
+                  "b of log t = a + b log n over the solved scaling instances (t in s)."),
+            Table("scaling", "Median solve time per size", points, "[s]", folded=True),
+        ),
+        empty="" if len(points) else "This run has no scaling instances "
+        "(the scaling, smoke and default suites hold them).",
+    )
+
+
+# -- the whole report -----------------------------------------------------------------
+
+
+def build_report(run: store.Run) -> Report:
+    """The report of ``run``: every section, in order."""
+    results, forces, tracking = plain(run.results), plain(run.forces), plain(run.tracking)
+    meta = run.meta
+    suite = meta.get("suite", "—")
+    started = str(meta.get("started", "—"))
+    return Report(
+        f"gfobench report · {meta.get('run_id', run.path.name)}",
+        f"{suite} suite · started {started} · {len(results)} solves of "
+        f"{results['instance'].nunique()} instances by {results['solver'].nunique()} solvers",
+        (
+            run_section(meta, results),
+            summary_section(results, forces),
+            agreement_section(results, forces),
+            feasibility_section(results),
+            timing_section(results),
+            scaling_section(results),
+            paper_section(results, forces, tracking),
+        ),
+    )
+
+
+def write_run_report(run: Path | str, out: Path | str | None = None) -> Path:
+    """Read the run folder ``run``, write its report into ``out`` (default ``run/report``)
+    and return the path of ``index.html``.
+
+    Raises
+    ------
+    ReportInputError : the run folder is missing or unreadable, or ``out`` cannot be
+        written.
+    """
+    run = Path(run)
+    out = run / "report" if out is None else Path(out)
+    try:
+        stored = store.load_run(run)
+    except store.StoreError as error:
+        raise ReportInputError(str(error)) from None
+    report = build_report(stored)
+    try:
+        return write_report(report, out)
+    except OSError as error:
+        raise ReportInputError(f"{out}: cannot write the report ({error.strerror or error})"
+                               ) from None
