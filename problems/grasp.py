@@ -48,6 +48,10 @@ class Hand:
             if value is not None:
                 object.__setattr__(self, name, _frozen(value))
 
+    def __reduce__(self):
+        """Pickle by the constructor's fields (arrays come back read-only)."""
+        return (Hand, (self.jacobian, self.joint_inertia, self.object_inertia))
+
     @property
     def M_h(self) -> np.ndarray:
         """Joint inertia (q, q), identity when not given."""
@@ -290,6 +294,14 @@ class Grasp:
 
     def __hash__(self) -> int:
         return hash((self.name, self.content_hash))
+
+    def __reduce__(self):
+        """Pickle by the constructor's fields, so an unpickled grasp has read-only arrays
+        again (numba compiles a second version of every kernel for writeable ones)."""
+        fields = (self.name, self.positions, self.normals, self.models, self.mu, self.fmin,
+                  self.fmax, self.weights, self.torsion, self.reference_point,
+                  self.external_wrench, self.hand)
+        return (Grasp, fields)
 
 
 @dataclass(frozen=True, eq=False)

@@ -18,9 +18,10 @@ are cached per structure (:func:`gfobench.solvers.common.structure_key`).
 
 Options: the profile's tolerances (:mod:`gfobench.solvers.profiles`), the time limit
 where the backend has one (ECOS has none: a solve that ran past the limit is reported
-``timeout`` afterwards). ``warm_start`` forces are not used: CVXPY warm-starts SCS from
-the previous solve of the same cached model and reuses Clarabel's factorization
-structure; ECOS has no warm start.
+``timeout`` afterwards). A solve with ``warm_start`` given (its forces are not used) asks
+CVXPY to warm-start SCS from the previous solve of the same cached model; without it every
+solve is cold, so results never depend on the order of solves. ECOS and Clarabel have no
+warm start through CVXPY.
 """
 
 from __future__ import annotations
@@ -203,7 +204,8 @@ class _CvxpySolver(Solver):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             try:
-                problem.solve(solver=CVXPY_SOLVERS[self.backend], warm_start=True,
+                problem.solve(solver=CVXPY_SOLVERS[self.backend],
+                              warm_start=warm_start is not None,
                               **options)
             except cp.error.SolverError as exc:
                 error = exc
