@@ -13,6 +13,8 @@ model                     code        components   constraints σ_ij (j = max, m
 
 import numpy as np
 
+from ._jit import njit
+
 HARD, SOFT, FRICTIONLESS = 0, 1, 2
 MODELS: tuple[str, ...] = ("hard", "soft", "frictionless")
 MODEL_CODES: dict[str, int] = {name: code for code, name in enumerate(MODELS)}
@@ -25,6 +27,14 @@ CONSTRAINTS = np.array([3, 3, 2], dtype=np.int64)
 CONSTRAINT_NAMES: tuple[str, ...] = ("max_force", "min_normal_force", "friction")
 
 
+def _alpha(mu):
+    return 1.0 / np.sqrt(1.0 + mu * mu)
+
+
+#: α of :func:`friction_alpha` for compiled kernels (a float or a float array)
+friction_alpha_kernel = njit(_alpha)
+
+
 def friction_alpha(mu: np.ndarray) -> np.ndarray:
     """α = (1 + μ²)^(-1/2) of Coulomb's cone (paper eq. 11); NaN stays NaN."""
-    return 1.0 / np.sqrt(1.0 + np.asarray(mu, dtype=float) ** 2)
+    return _alpha(np.asarray(mu, dtype=float))

@@ -5,7 +5,11 @@ b = 4/κ³, c = 3/κ², so that φ_κ is C² at σ = −κ; φ_0 is +∞ for σ 
 ``V_κ(t) = Σ_ij ω_ij φ_κ(σ_ij(t))``. κ is absolute here [N]; solvers set
 κ = κ_rel · min_i fmin_i.
 
-The kernels are numba-compatible and vectorized over the contacts of one model.
+The formulas live in the scalar kernels ``phi_at`` (φ and its σ-derivatives) and
+``phi_dkappa_at`` (∂φ'_κ/∂κ), and in the per-contact ``contact_value_at``,
+``contact_cost_at`` and ``contact_cost_dkappa_at``, which address their inputs and outputs
+by index (no allocation, no array views — what compiled inner loops need); ``phi`` and
+``contact_cost`` are their vectorized forms. All are numba-compatible.
 """
 
 import numpy as np
@@ -14,6 +18,32 @@ from ._jit import njit
 
 #: default relative margin κ_rel (κ = κ_rel · min fmin; the paper's 1e-2 N at fmin = 1 N)
 KAPPA_REL = 1e-2
+
+
+@njit
+def phi_at(s, kappa):
+    """φ_κ(σ), φ'_κ(σ), φ''_κ(σ) at one σ = ``s`` [N] for κ = ``kappa`` ≥ 0 [N].
+
+    For κ = 0 and σ ≥ 0 all three are +∞."""
+    if s < -kappa:
+        v = 1.0 / s
+        v2 = v * v
+        return 0.5 * v2, -v2 * v, 3.0 * v2 * v2
+    if kappa > 0.0:
+        k2 = kappa * kappa
+        a = 1.5 / (k2 * k2)
+        b = 4.0 / (k2 * kappa)
+        c = 3.0 / k2
+        return (a * s + b) * s + c, 2.0 * a * s + b, 2.0 * a
+    return np.inf, np.inf, np.inf
+
+
+@njit
+def phi_dkappa_at(s, kappa):
+    """∂φ'_κ(σ)/∂κ at σ = ``s`` for κ > 0: −12(σ + κ)/κ⁵ where σ ≥ −κ, else 0 [N⁻⁴]."""
+    if s < -kappa:
+        return 0.0
+    return -12.0 * (s + kappa) / kappa**5
 
 
 @njit
@@ -28,22 +58,72 @@ def phi(S, kappa):
     -------
     (φ, φ', φ'') arrays shaped like S; for κ = 0 and σ ≥ 0 all three are +∞.
     """
-    if kappa > 0.0:
-        inner = S < -kappa
-        s = np.minimum(S, -kappa)
-        a = 1.5 / kappa**4
-        b = 4.0 / kappa**3
-        c = 3.0 / kappa**2
-        f = np.where(inner, 0.5 / (s * s), (a * S + b) * S + c)
-        f1 = np.where(inner, -1.0 / (s * s * s), 2.0 * a * S + b)
-        f2 = np.where(inner, 3.0 / (s * s * s * s), 2.0 * a)
-        return f, f1, f2
-    inner = S < 0.0
-    s = np.where(inner, S, -1.0)
-    f = np.where(inner, 0.5 / (s * s), np.inf)
-    f1 = np.where(inner, -1.0 / (s * s * s), np.inf)
-    f2 = np.where(inner, 3.0 / (s * s * s * s), np.inf)
-    return f, f1, f2
+    flat = np.ascontiguousarray(S).reshape(-1)
+    f = np.empty(flat.shape[0])
+    f1 = np.empty(flat.shape[0])
+    f2 = np.empty(flat.shape[0])
+    for i in range(flat.shape[0]):
+        f[i], f1[i], f2[i] = phi_at(flat[i], kappa)
+    return f.reshape(S.shape), f1.reshape(S.shape), f2.reshape(S.shape)
+
+
+@njit
+def contact_value_at(S, W, i, J, kappa):
+    """Σ_j ω_ij φ_κ(σ_j) of contact i: S (≥J,) its σ_j, W (·, ≥J) the weights (row i),
+    J its constraint count. +∞ outside the interior when κ = 0."""
+    V = 0.0
+    for j in range(J):
+        V += W[i, j] * phi_at(S[j], kappa)[0]
+    return V
+
+
+@njit
+def contact_cost_at(S, D, Hs, W, i, J, d, kappa, g, o, Hb):
+    """Σ_j ω_ij φ_κ(σ_j) of contact i, with its gradient and Hessian written in place.
+
+    Parameters
+    ----------
+    S : (≥J,) σ_j;  D : (≥J, ≥d) ∂σ_j/∂x;  Hs : (≥J, ≥d, ≥d) ∂²σ_j/∂x²;
+    W : (·, ≥J) weights, row i;  J, d : the contact's constraint and component counts;
+    kappa : κ [N];  g : out, the gradient in g[o : o + d];
+    Hb : out, the Hessian block in Hb[i, :d, :d].
+
+    Returns
+    -------
+    The contact's cost (+∞ outside the interior when κ = 0).
+    """
+    V = 0.0
+    for a in range(d):
+        g[o + a] = 0.0
+        for b in range(a + 1):
+            Hb[i, a, b] = 0.0
+    for j in range(J):
+        f, f1, f2 = phi_at(S[j], kappa)
+        V += W[i, j] * f
+        w1 = W[i, j] * f1
+        w2 = W[i, j] * f2
+        for a in range(d):
+            g[o + a] += w1 * D[j, a]
+            w2a = w2 * D[j, a]
+            for b in range(a + 1):
+                Hb[i, a, b] += w2a * D[j, b] + w1 * Hs[j, a, b]
+    for a in range(d):
+        for b in range(a):
+            Hb[i, b, a] = Hb[i, a, b]
+    return V
+
+
+@njit
+def contact_cost_dkappa_at(S, D, W, i, J, d, kappa, out, o):
+    """∂²V_κ/∂x∂κ of contact i, Σ_j ω_ij ∂φ'_κ(σ_j)/∂κ · ∂σ_j/∂x, written into
+    out[o : o + d] (arguments as in :func:`contact_cost_at`; κ > 0) [N⁻³ per unit of x]."""
+    for a in range(d):
+        out[o + a] = 0.0
+    for j in range(J):
+        w = W[i, j] * phi_dkappa_at(S[j], kappa)
+        if w != 0.0:
+            for a in range(d):
+                out[o + a] += w * D[j, a]
 
 
 @njit
@@ -61,14 +141,10 @@ def contact_cost(S, D, Hs, W, kappa):
     (the Hessian of V in t is block diagonal with these blocks).
     """
     k, J, d = D.shape
-    f, f1, f2 = phi(S, kappa)
-    V = np.sum(W * f, axis=1)
-    g = np.zeros((k, d))
-    H = np.zeros((k, d, d))
-    for j in range(J):
-        w1 = (W[:, j] * f1[:, j]).reshape((k, 1))
-        w2 = (W[:, j] * f2[:, j]).reshape((k, 1, 1))
-        Dj = np.ascontiguousarray(D[:, j, :])
-        g += w1 * Dj
-        H += w2 * (Dj.reshape((k, d, 1)) * Dj.reshape((k, 1, d))) + w1.reshape((k, 1, 1)) * Hs[:, j]
+    V = np.empty(k)
+    g = np.empty((k, d))
+    H = np.empty((k, d, d))
+    flat = g.reshape(-1)
+    for i in range(k):
+        V[i] = contact_cost_at(S[i], D[i], Hs[i], W, i, J, d, kappa, flat, i * d, H)
     return V, g, H
