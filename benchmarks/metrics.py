@@ -38,6 +38,10 @@ MAXIMIZE = ("margin", "pyramid-lp")
 #: backends that must agree (relative gap ≤ :data:`AGREEMENT_TOL`); others are measured
 INTERIOR_POINT = ("newton", "newton-phase1", "clarabel", "clarabel-direct", "ipopt")
 AGREEMENT_TOL = 1e-6
+#: the forces' share of agreement: a point whose objective is within ε of a strictly convex
+#: minimum is only pinned to within about √ε (the minimum is flat to first order), so an
+#: interior-point solution accurate in V to 1e-6 agrees in forces to about 1e-3
+FORCES_AGREEMENT_TOL = AGREEMENT_TOL**0.5
 PROBLEM = ["instance", "settings"]
 
 
@@ -96,7 +100,8 @@ def agreement(results: pd.DataFrame, forces: pd.DataFrame) -> pd.DataFrame:
     Returns one row per formulation × instance × settings × solver with ``objective``,
     ``reference`` (the best objective), ``reference_solver``, ``objective_gap``,
     ``forces_gap`` (``barrier`` and ``pyramid-qp`` only), ``required`` (an interior-point
-    backend, held to :data:`AGREEMENT_TOL`) and ``agrees`` (NA when there is no gap).
+    backend) and ``agrees``: objective gap ≤ :data:`AGREEMENT_TOL` and forces gap ≤
+    :data:`FORCES_AGREEMENT_TOL` (NA when there is no gap).
     """
     keys = ["formulation", *PROBLEM]
     df = verdicts(results)[[*keys, "solver", "backend", "status", "objective", "check_passed"]]
@@ -112,9 +117,11 @@ def agreement(results: pd.DataFrame, forces: pd.DataFrame) -> pd.DataFrame:
                                      out["reference"].astype(float))
     out["forces_gap"] = _forces_gap(out, forces)
     out["required"] = out["backend"].isin(INTERIOR_POINT)
-    gap = out[["objective_gap", "forces_gap"]].max(axis=1, skipna=True)
-    out["agrees"] = pd.array([pd.NA if np.isnan(v) else bool(v <= AGREEMENT_TOL)
-                              for v in gap.astype(float)], dtype="boolean")
+    out["agrees"] = pd.array(
+        [pd.NA if np.isnan(v) else bool(v <= AGREEMENT_TOL and not f > FORCES_AGREEMENT_TOL)
+         for v, f in zip(out["objective_gap"].astype(float), out["forces_gap"].astype(float),
+                         strict=True)],
+        dtype="boolean")
     columns = [*keys, "solver", "status", "objective", "reference", "reference_solver",
                "objective_gap", "forces_gap", "required", "agrees"]
     return out[columns].sort_values([*keys, "solver"]).reset_index(drop=True)

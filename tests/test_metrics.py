@@ -122,6 +122,17 @@ def test_agreement_against_the_best_checker_passing_result():
     assert quadprog["forces_gap"] == pytest.approx(0.25)
 
 
+@pytest.mark.parametrize(("force_error", "agrees"), [(3e-5, True), (9e-4, True), (2e-3, False)])
+def test_forces_agree_to_the_square_root_of_the_objective_tolerance(force_error, agrees):
+    df = results({"solver": "barrier:newton", "objective": 1.0},
+                 {"solver": "barrier:clarabel", "objective": 1.0 + 1e-9})
+    f = forces(("f1", "barrier:newton", [1.0, 2.0, 3.0]),
+               ("f1", "barrier:clarabel", [1.0, 2.0, 3.0 + 3.0 * force_error]))
+    out = metrics.agreement(df, f).set_index("solver").loc["barrier:clarabel"]
+    assert out["forces_gap"] == pytest.approx(force_error)
+    assert bool(out["agrees"]) is agrees
+
+
 def test_worst_gap():
     worst = metrics.worst_gap(metrics.agreement(*agreement_case())).set_index("solver")
     assert worst.loc["barrier:newton", "worst_gap"] == 0.0
