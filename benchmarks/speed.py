@@ -1,0 +1,243 @@
+"""Speed of ``barrier:newton`` beside Clarabel, OSQP and itself in batch — the issue's
+speed targets, measured side by side in one run (never in tests).
+
+Run ``python -m gfobench.benchmarks.speed [--repeats R] [--batch N] [--json FILE]``.
+
+* Single solves: the median wall time of the whole call
+  ``get("barrier:newton").solve(grasp)`` on a freshly built Grasp (cold: a new object per
+  repeat, nothing cached across grasps; building it is not timed), against Clarabel's own
+  ``solver_stats.solve_time`` on the same barrier problem through CVXPY
+  (``barrier:clarabel``: V_0 in conic form with ``power(z, −2)`` of slacks scaled by
+  min fmin) — its median over the repeats, the model built once per structure — and
+  ``barrier:clarabel-direct`` beside it. Instances: the two-disk hand (rest, w1, w2) and
+  feasible random sphere grasps n = 2 … 256 at half their largest feasible load (the
+  load-ratio member ``<sphere>-lr0.5``; the first seed whose base is strictly feasible at
+  rest). The time per Newton step is the solve time over its iterations; its log-log slope
+  in n is fitted from 16 to 256.
+* Tracking: the median time of one update of each law along w1 at 1 ms (a compiled call
+  timed from Python), against one warm-started OSQP solve of the pyramid QP of the same
+  grasp through OSQP's own API (``update`` of the bounds for the new wrench, then
+  ``solve``).
+* Batch: N fresh two-disk grasps with random feasible loads (vertical up to 8 N, sideways
+  up to ±3 N): :func:`gfobench.solvers.batch.solve_batch` on the Grasp objects and
+  :func:`gfobench.solvers.batch.solve_arrays` on their struct of arrays, solves per
+  second on one core; every returned force vector is then judged by the checker (not
+  timed).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+import numpy as np
+
+from gfobench.problems import instances
+from gfobench.problems.check import check
+from gfobench.solvers import available, get
+from gfobench.solvers.batch import FIELDS, solve_arrays, solve_batch
+from gfobench.solvers.tracking import track
+
+SIZES = (2, 4, 8, 16, 32, 64, 128, 256)
+
+
+def median_time(run, repeats: int) -> float:
+    """Median of ``repeats`` wall times of ``run()`` [s]."""
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        run()
+        times.append(time.perf_counter() - start)
+    return float(np.median(times))
+
+
+def newton_time(build, repeats: int) -> tuple[float, int]:
+    """Median wall time [s] of ``barrier:newton``'s whole ``solve`` on a fresh Grasp from
+    ``build()`` each time, and its iterations."""
+    solver = get("barrier:newton")
+    solver.solve(build())
+    times, iterations = [], 0
+    for _ in range(repeats):
+        grasp = build()
+        start = time.perf_counter()
+        result = solver.solve(grasp)
+        times.append(time.perf_counter() - start)
+        assert result.status == "optimal", result.info
+        iterations = result.iterations
+    return float(np.median(times)), iterations
+
+
+def backend_time(solver_id: str, build, repeats: int) -> float | None:
+    """Median of a backend's own solve time [s] (``Result.solve_time_s``), or None."""
+    if solver_id not in available():
+        return None
+    solver = get(solver_id)
+    solver.solve(build())
+    times = []
+    for _ in range(repeats):
+        result = solver.solve(build())
+        if result.status != "optimal":
+            return None
+        times.append(result.solve_time_s)
+    return float(np.median(times))
+
+
+def sphere_member(n: int) -> str:
+    """The half-load member of the first sphere base with n contacts that can carry one."""
+    from gfobench.benchmarks import load_ratio
+
+    for seed in range(50):
+        name = f"sphere-n{n}-s{seed}-lr0.5"
+        try:
+            load_ratio.member(name)
+        except ValueError:
+            continue
+        return name
+    raise RuntimeError(f"no strictly feasible sphere grasp with {n} contacts in 50 seeds")
+
+
+def single_solves(repeats: int) -> list[dict]:
+    """One row per instance: ours, Clarabel's, Clarabel-direct's times and the ratio."""
+    from gfobench.benchmarks import load_ratio
+
+    cases = [(name, lambda name=name: instances.build(name), 2)
+             for name in ("twodisk-rest", "twodisk-w1", "twodisk-w2")]
+    for n in SIZES:
+        name = sphere_member(n)
+        cases.append((name, lambda name=name: load_ratio.build(name), n))
+    rows = []
+    for name, build, n in cases:
+        ours, iterations = newton_time(build, repeats)
+        clarabel = backend_time("barrier:clarabel", build, repeats)
+        direct = backend_time("barrier:clarabel-direct", build, repeats)
+        rows.append({"instance": name, "n": n, "newton_s": ours, "iterations": iterations,
+                     "per_step_s": ours / max(iterations, 1), "clarabel_s": clarabel,
+                     "clarabel_direct_s": direct,
+                     "ratio": None if clarabel is None else clarabel / ours})
+    return rows
+
+
+def step_slope(rows: list[dict]) -> float:
+    """Least-squares slope of log(time per Newton step) against log n, n = 16 … 256."""
+    chosen = [r for r in rows if r["instance"].startswith("sphere") and 16 <= r["n"] <= 256]
+    x = np.log([r["n"] for r in chosen])
+    y = np.log([r["per_step_s"] for r in chosen])
+    return float(np.polyfit(x, y, 1)[0])
+
+
+def osqp_update_time(grasp, wrenches: np.ndarray) -> float:
+    """Median time [s] of OSQP's ``update`` (the equality bounds −wr(w)) + ``solve`` of the
+    pyramid QP min ½‖t‖² s.t. Gr t + wr = 0, inner 8-facet pyramids, along ``wrenches``."""
+    import osqp
+    import scipy.sparse as sp
+
+    from gfobench.solvers import profiles
+    from gfobench.solvers.pyramid import pyramid_rows
+
+    rows = pyramid_rows(grasp, "inner", 8)
+    equilibrium = grasp.equilibrium
+    T = equilibrium.multiplier_map
+    A = sp.vstack([sp.csc_matrix(equilibrium.Gr), rows.C]).tocsc()
+    k = rows.C.shape[0]
+
+    def bounds(w):
+        wr = T.T @ w
+        return np.concatenate([-wr, np.full(k, -np.inf)]), np.concatenate([-wr, -rows.g])
+
+    problem = osqp.OSQP()
+    lower, upper = bounds(wrenches[0])
+    problem.setup(sp.identity(grasp.size, format="csc"), np.zeros(grasp.size), A, lower, upper,
+                  verbose=False, warm_starting=True, **profiles.tolerances("osqp", "default"))
+    problem.solve()
+    times = []
+    for w in wrenches:
+        lower, upper = bounds(w)
+        start = time.perf_counter()
+        problem.update(l=lower, u=upper)
+        problem.solve()
+        times.append(time.perf_counter() - start)
+    return float(np.median(times))
+
+
+def tracking_times() -> dict:
+    """Median update times [s] of both laws and of OSQP along w1 at 1 ms."""
+    grasp = instances.build("twodisk-rest")
+    times, wrenches = instances.disturbance_profile("w1", 0.001)
+    out = {law: float(np.median(track(grasp, times, wrenches, law=law).update_time_s))
+           for law in ("predictor", "paper")}
+    out["osqp"] = osqp_update_time(grasp, wrenches)
+    return out
+
+
+def batch_rates(count: int, seed: int = 0) -> dict:
+    """Two-disk solves per second through solve_batch (Grasps in) and solve_arrays (a
+    struct of arrays in), with the checker's verdict on every returned force vector."""
+    rng = np.random.default_rng(seed)
+    base = instances.build("twodisk-rest")
+    wrenches = np.zeros((count, 6))
+    wrenches[:, 0] = rng.uniform(-3.0, 3.0, count)
+    wrenches[:, 2] = -rng.uniform(0.0, 8.0, count)
+    grasps = [base.with_wrench(w) for w in wrenches]
+    solve_batch(grasps[:10])
+    start = time.perf_counter()
+    result = solve_batch(grasps)
+    grasps_s = time.perf_counter() - start
+    arrays = {name: np.repeat(getattr(base, name)[None], count, axis=0) for name, _ in FIELDS}
+    arrays["external_wrench"] = wrenches
+    start = time.perf_counter()
+    soa = solve_arrays(base.models, **arrays)
+    arrays_s = time.perf_counter() - start
+    passed = sum(check(g, t).passed for g, t in zip(grasps, result.forces, strict=True)
+                 if t is not None)
+    return {"count": count, "optimal": int(np.sum(result.status == "optimal")),
+            "checker_passed": int(passed),
+            "agree": bool(all(np.array_equal(a, b) for a, b in
+                              zip(result.forces, soa.forces, strict=True))),
+            "grasps_per_s": count / grasps_s, "arrays_per_s": count / arrays_s}
+
+
+def _ms(seconds: float | None) -> str:
+    return "—" if seconds is None else f"{seconds * 1e3:9.3f}"
+
+
+def report(rows: list[dict], slope: float, tracking: dict, batch: dict) -> str:
+    """The figures as a plain-text table."""
+    lines = ["single solves [ms]          n  newton  iters  per step   clarabel   direct"
+             "   clarabel/newton"]
+    for r in rows:
+        ratio = "—" if r["ratio"] is None else f"{r['ratio']:8.1f}×"
+        lines.append(f"{r['instance']:<24}{r['n']:>5}{_ms(r['newton_s'])}{r['iterations']:>6}"
+                     f"{_ms(r['per_step_s'])}{_ms(r['clarabel_s'])}"
+                     f"{_ms(r['clarabel_direct_s'])}   {ratio}")
+    lines.append(f"time per Newton step: log-log slope {slope:.2f} (n = 16 … 256)")
+    lines.append(f"tracking update [µs]: predictor {tracking['predictor'] * 1e6:.1f}, paper "
+                 f"{tracking['paper'] * 1e6:.1f}; OSQP update+solve "
+                 f"{tracking['osqp'] * 1e6:.1f} (ratio "
+                 f"{tracking['osqp'] / tracking['predictor']:.1f}×)")
+    lines.append(f"batch: {batch['count']} two-disk grasps, {batch['optimal']} optimal, "
+                 f"{batch['checker_passed']} pass the checker; "
+                 f"{batch['grasps_per_s']:,.0f} solves/s from Grasps, "
+                 f"{batch['arrays_per_s']:,.0f} solves/s from arrays")
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=21)
+    parser.add_argument("--batch", type=int, default=100_000)
+    parser.add_argument("--json", help="also write the figures to this file")
+    args = parser.parse_args(argv)
+    rows = single_solves(args.repeats)
+    slope = step_slope(rows)
+    tracking = tracking_times()
+    batch = batch_rates(args.batch)
+    print(report(rows, slope, tracking, batch))
+    if args.json:
+        with open(args.json, "w") as handle:
+            json.dump({"single": rows, "step_slope": slope, "tracking": tracking,
+                       "batch": batch}, handle, indent=2)
+
+
+if __name__ == "__main__":
+    main()

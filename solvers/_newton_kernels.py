@@ -1,0 +1,1201 @@
+"""Compiled kernels of the barrier/Newton solvers, the tracking laws and the batch solver.
+
+Everything here is written once in the numpy subset numba compiles (``@njit(cache=True)``
+through :func:`gfobench.problems._jit.njit`); with ``NUMBA_DISABLE_JIT=1`` the same source
+runs as plain numpy. σ comes from :mod:`gfobench.problems.sigma`, φ_κ and the per-contact
+cost from :mod:`gfobench.problems.cost`, G and its reduction from
+:mod:`gfobench.problems.equilibrium`: nothing of the model is rewritten here.
+
+Shared arguments
+----------------
+geo : ``(models, offsets, normals, alpha, fmin, fmax, e, weights)`` — the contacts:
+    model codes (n,), start of each contact in t (n + 1,), unit inward normals (n, 3),
+    α (n,), force limits (n,) [N], e = μ_τ/μ (n,) [m] and weights ω (n, 3).
+GrT : (m, r) the reduced equilibrium rows Gr, transposed (orthonormal columns; m = len(t)).
+wr : (r,) so that G t + w = 0 ⇔ ``GrT.T @ t + wr = 0``.
+T : (6, r) the multiplier map of :func:`equilibrium.reduce_equilibrium`; also
+    wr(w) = Tᵀ w for any wrench w in range(G).
+scr : σ scratch (:func:`make_scratch`);  work : Newton work arrays (:func:`make_work`;
+    its border slot b stays zero outside phase I).
+
+The Newton step
+---------------
+The Hessian of V in t is block diagonal (one d×d block per contact, d ≤ 4), so the
+equality-constrained step ``[H Grᵀ; Gr 0][Δt; ν] = [−g; −c]`` is solved by eliminating
+through the r×r (r ≤ 6) Schur complement ``S = Gr H⁻¹ Grᵀ``: one Cholesky factor per block,
+one of S, O(m r²) per step — never a dense null-space Hessian. The phase-I step has one
+more variable, the margin s, that couples every block: it is eliminated as a border of
+the Schur system (one extra row and column).
+"""
+
+import numpy as np
+
+from gfobench.problems import equilibrium as eq
+from gfobench.problems._jit import njit
+from gfobench.problems.contacts import COMPONENTS, CONSTRAINTS, FRICTIONLESS, HARD, SOFT
+from gfobench.problems.contacts import friction_alpha_kernel as friction_alpha
+from gfobench.problems.cost import (
+    contact_cost_at,
+    contact_cost_dkappa_at,
+    contact_value_at,
+    phi_at,
+)
+from gfobench.problems.sigma import (
+    frictionless_at,
+    frictionless_values_at,
+    hard_at,
+    hard_values_at,
+    soft_at,
+    soft_values_at,
+)
+
+# -- outcome codes --------------------------------------------------------------------
+#: the V_κ minimizer satisfies Proposition 2 (all σ < −κ): it is argmin V_0
+OPTIMAL = 0
+#: w ∉ range(G): no equilibrium exists
+OUTSIDE_RANGE = 1
+#: the V_κ minimizer is not in Ω^κ: the procedure goes on (Proposition 3, κ ← κ/m)
+NOT_IN_OMEGA = 2
+#: Newton converged (the decrement rule held)
+CONVERGED = 3
+#: the start point is not admissible (V not finite there)
+BAD_START = 4
+#: a Cholesky factor failed (a Hessian block or the Schur complement not positive)
+SINGULAR = 5
+#: the line search found no decrease
+LINE_SEARCH = 6
+#: the iteration limit was reached
+ITERATION_LIMIT = 7
+#: phase I: a point with margin s > 0 (at least half the largest margin) was found
+FEASIBLE = 8
+#: phase I: the centred duality gap proves s* < 0
+INFEASIBLE = 9
+#: phase I: the gap closed below its tolerance with s* ≈ 0 (|s*| ≤ the tolerance)
+BORDERLINE = 10
+#: a contact's force p_i is zero on the whole equilibrium set (σ has its kink there)
+ZERO_FORCE = 11
+
+#: the tracking laws
+PREDICTOR, PAPER = 0, 1
+
+#: the stopping rule of the loose V_K minimization that precedes V_κ̄ from a start outside
+#: Ω^κ̄ (K = min fmin)
+LOOSE = 1e-1
+#: relative floor of a Cholesky pivot (modified Cholesky)
+PIVOT_FLOOR = 1e-15
+#: refinements of a Newton step against the residual of the full system, made while the
+#: step's slope −gᵀΔt and quadratic form ΔtᵀHΔt (equal in exact arithmetic) differ by more
+#: than CONSISTENCY relative
+REFINEMENTS = 2
+CONSISTENCY = 1e-8
+#: Armijo's sufficient-decrease constant and the step halvings allowed
+ARMIJO = 1e-4
+HALVINGS = 60
+#: below λ² ≤ NEAR·V the full Newton step is taken without a line search (quadratic region)
+NEAR = 1e-10
+#: above λ² > EXPAND·V the line search also tries steps longer than Newton's (doubling)
+EXPAND = 0.1
+EXPANSIONS = 12
+#: a full step may raise V by this much (relative) — the rounding of V itself
+ROUNDING = 1e-12
+#: phase I: centring ends at λ² ≤ CENTRED (λ² of the dimensionless log barrier)
+CENTRED = 1e-14
+#: phase I: below λ² ≤ PHASE1_NEAR a full step in the domain is taken without Armijo
+PHASE1_NEAR = 1e-4
+#: phase I: the barrier parameter grows by this factor per outer iteration
+TAU_GROWTH = 10.0
+#: phase I: outer iterations allowed
+OUTER_LIMIT = 60
+
+
+# -- workspaces -----------------------------------------------------------------------
+@njit
+def make_scratch():
+    """σ scratch of one contact, padded to serve every model: S (3,), D (3, 4),
+    H (3, 4, 4)."""
+    return np.zeros(3), np.zeros((3, 4)), np.zeros((3, 4, 4))
+
+
+@njit
+def make_work(n, m):
+    """Work arrays of the Newton kernels for n contacts and len(t) = m.
+
+    Returns (g, g2, Hb, Hb2, d, t2, b, Sr, v1, v2, v3, v4, Y, y1, y2, e1, e2, v5, v6) —
+    gradients (m,), Hessian blocks (n, 4, 4), step and trial point (m,), the phase-I border
+    (m,), the Schur matrix (6, 6), four (6,) vectors, a (4, 6) and two (4,) block
+    scratches, two (m,) and two (6,) refinement scratches.
+    """
+    return (
+        np.zeros(m), np.zeros(m), np.zeros((n, 4, 4)), np.zeros((n, 4, 4)), np.zeros(m),
+        np.zeros(m), np.zeros(m), np.zeros((6, 6)), np.zeros(6), np.zeros(6), np.zeros(6),
+        np.zeros(6), np.zeros((4, 6)), np.zeros(4), np.zeros(4), np.zeros(m), np.zeros(m),
+        np.zeros(6), np.zeros(6),
+    )
+
+
+@njit
+def contact_geometry(models, normals, mu, fmin, fmax, weights, torsion):
+    """The ``geo`` tuple of a grasp (see the module docstring)."""
+    offsets = eq.contact_offsets(models)
+    alpha = friction_alpha(mu)
+    e = torsion / mu
+    return (models, offsets, normals, alpha, fmin, fmax, e, weights)
+
+
+# -- σ and V at a point ---------------------------------------------------------------
+@njit
+def contact_values(i, t, geo, S):
+    """σ_ij of contact i at t into S (3,); returns the contact's constraint count J."""
+    models, offsets, normals, alpha, fmin, fmax, e, weights = geo
+    o = offsets[i]
+    if models[i] == HARD:
+        hard_values_at(t[o], t[o + 1], t[o + 2], normals[i, 0], normals[i, 1], normals[i, 2],
+                       alpha[i], fmin[i], fmax[i], S)
+        return 3
+    if models[i] == SOFT:
+        soft_values_at(t[o], t[o + 1], t[o + 2], t[o + 3], normals[i, 0], normals[i, 1],
+                       normals[i, 2], alpha[i], fmin[i], fmax[i], e[i], S)
+        return 3
+    frictionless_values_at(t[o], fmin[i], fmax[i], S)
+    return 2
+
+
+@njit
+def contact_sigma(i, t, geo, S, D, H):
+    """σ_ij of contact i at t with its derivatives, into the padded scratch S (3,),
+    D (3, 4), H (3, 4, 4); returns the contact's constraint count J."""
+    models, offsets, normals, alpha, fmin, fmax, e, weights = geo
+    o = offsets[i]
+    if models[i] == HARD:
+        hard_at(t[o], t[o + 1], t[o + 2], normals[i, 0], normals[i, 1], normals[i, 2],
+                alpha[i], fmin[i], fmax[i], S, D, H)
+        return 3
+    if models[i] == SOFT:
+        soft_at(t[o], t[o + 1], t[o + 2], t[o + 3], normals[i, 0], normals[i, 1],
+                normals[i, 2], alpha[i], fmin[i], fmax[i], e[i], S, D, H)
+        return 3
+    frictionless_at(t[o], fmin[i], fmax[i], S, D, H)
+    return 2
+
+
+@njit
+def barrier_value(t, kappa, geo, scr):
+    """V_κ(t) (+∞ outside the interior when κ = 0; NaN at p = 0)."""
+    weights = geo[7]
+    S = scr[0]
+    V = 0.0
+    for i in range(geo[0].shape[0]):
+        J = contact_values(i, t, geo, S)
+        V += contact_value_at(S, weights, i, J, kappa)
+    return V
+
+
+@njit
+def barrier_derivatives(t, kappa, geo, scr, g, Hb):
+    """V_κ(t), with its gradient written into g (m,) and its Hessian blocks into Hb."""
+    models, offsets, weights = geo[0], geo[1], geo[7]
+    S, D, H = scr
+    V = 0.0
+    for i in range(models.shape[0]):
+        J = contact_sigma(i, t, geo, S, D, H)
+        V += contact_cost_at(S, D, H, weights, i, J, COMPONENTS[models[i]], kappa, g,
+                             offsets[i], Hb)
+    return V
+
+
+@njit
+def max_sigma(t, geo, scr):
+    """max_ij σ_ij(t) [N]."""
+    S = scr[0]
+    worst = -np.inf
+    for i in range(geo[0].shape[0]):
+        J = contact_values(i, t, geo, S)
+        for j in range(J):
+            worst = max(worst, S[j])
+    return worst
+
+
+@njit
+def sigma_matrix(t, geo, scr):
+    """Every σ_ij(t), (n, 3), NaN past a model's constraint count."""
+    n = geo[0].shape[0]
+    S = scr[0]
+    out = np.full((n, 3), np.nan)
+    for i in range(n):
+        J = contact_values(i, t, geo, S)
+        for j in range(J):
+            out[i, j] = S[j]
+    return out
+
+
+@njit
+def kappa_gradient(t, kappa, geo, scr, out):
+    """∂²V_κ/∂t∂κ at t, written into ``out`` (m,)."""
+    models, offsets, weights = geo[0], geo[1], geo[7]
+    S, D, H = scr
+    for i in range(models.shape[0]):
+        J = contact_sigma(i, t, geo, S, D, H)
+        contact_cost_dkappa_at(S, D, weights, i, J, COMPONENTS[models[i]], kappa, out,
+                               offsets[i])
+
+
+# -- the structured Newton step ---------------------------------------------------------
+@njit
+def _block_cholesky(Hb, i, d):
+    """In-place lower Cholesky factor of the block Hb[i, :d, :d], a pivot that rounding
+    drives below PIVOT_FLOOR · max diag raised to that floor (a block holding an active
+    quadratic piece has curvatures 3/κ⁴ beside O(1) ones); False when it is not finite."""
+    top = 0.0
+    for j in range(d):
+        top = max(top, abs(Hb[i, j, j]))
+    if not top < np.inf:
+        return False
+    for j in range(d):
+        s = Hb[i, j, j]
+        for k in range(j):
+            s -= Hb[i, j, k] * Hb[i, j, k]
+        if not s > PIVOT_FLOOR * top:
+            if not s == s:
+                return False
+            s = PIVOT_FLOOR * top
+        s = np.sqrt(s)
+        Hb[i, j, j] = s
+        for a in range(j + 1, d):
+            v = Hb[i, a, j]
+            for k in range(j):
+                v -= Hb[i, a, k] * Hb[i, j, k]
+            Hb[i, a, j] = v / s
+    return True
+
+
+@njit
+def _block_forward(Hb, i, d, x, o):
+    """x[o : o + d] ← L_i⁻¹ x[o : o + d] (L_i the factor in Hb[i])."""
+    for a in range(d):
+        v = x[o + a]
+        for k in range(a):
+            v -= Hb[i, a, k] * x[o + k]
+        x[o + a] = v / Hb[i, a, a]
+
+
+@njit
+def _block_solve(Hb, i, d, x, o):
+    """x[o : o + d] ← H_i⁻¹ x[o : o + d] = L_i⁻ᵀ L_i⁻¹ x[o : o + d]."""
+    _block_forward(Hb, i, d, x, o)
+    for a in range(d - 1, -1, -1):
+        v = x[o + a]
+        for k in range(a + 1, d):
+            v -= Hb[i, k, a] * x[o + k]
+        x[o + a] = v / Hb[i, a, a]
+
+
+@njit
+def _block_forward_columns(Hb, i, d, Y, r):
+    """Y[:d, k] ← L_i⁻¹ Y[:d, k] for every column k < r."""
+    for a in range(d):
+        inv = 1.0 / Hb[i, a, a]
+        for k in range(r):
+            v = Y[a, k]
+            for q in range(a):
+                v -= Hb[i, a, q] * Y[q, k]
+            Y[a, k] = v * inv
+
+
+@njit
+def _schur_cholesky(S, r):
+    """In-place lower Cholesky factor of the r×r Schur complement, pivot floor as for the
+    blocks; False when it is not finite."""
+    top = 0.0
+    for j in range(r):
+        top = max(top, abs(S[j, j]))
+    if not top < np.inf:
+        return False
+    for j in range(r):
+        s = S[j, j]
+        for k in range(j):
+            s -= S[j, k] * S[j, k]
+        if not s > PIVOT_FLOOR * top:
+            if not s == s:
+                return False
+            s = PIVOT_FLOOR * top
+        s = np.sqrt(s)
+        S[j, j] = s
+        for a in range(j + 1, r):
+            v = S[a, j]
+            for k in range(j):
+                v -= S[a, k] * S[j, k]
+            S[a, j] = v / s
+    return True
+
+
+@njit
+def _schur_solve(S, r, x):
+    """x ← S⁻¹ x with S's factor."""
+    for a in range(r):
+        v = x[a]
+        for k in range(a):
+            v -= S[a, k] * x[k]
+        x[a] = v / S[a, a]
+    for a in range(r - 1, -1, -1):
+        v = x[a]
+        for k in range(a + 1, r):
+            v -= S[k, a] * x[k]
+        x[a] = v / S[a, a]
+
+
+@njit
+def _kkt_factor(Hb, GrT, models, offsets, b, hss, Sr, grb, z2, Y, yb):
+    """Factor the step's system: every block H_i = L_i L_iᵀ (in place in Hb), the Schur
+    complement S = Gr H⁻¹ Grᵀ = L_S L_Sᵀ (in Sr), Gr H⁻¹ b (grb) and S⁻¹ Gr H⁻¹ b (z2).
+
+    Returns (ok, coef): coef = h_ss − bᵀH⁻¹b + (Gr H⁻¹ b)ᵀ S⁻¹ (Gr H⁻¹ b), the border's
+    Schur complement; ok False when a factor fails. (Without a border, b = 0 and h_ss = 1:
+    the same arithmetic, and no branch — branches around array code defeat numba's
+    reference-count pruning.)"""
+    m, r = GrT.shape
+    for a in range(r):
+        grb[a] = 0.0
+        for k in range(r):
+            Sr[a, k] = 0.0
+    bb = 0.0
+    ok = True
+    for i in range(models.shape[0]):
+        d = COMPONENTS[models[i]]
+        o = offsets[i]
+        ok = _block_cholesky(Hb, i, d) and ok
+        for a in range(d):
+            for k in range(r):
+                Y[a, k] = GrT[o + a, k]
+            yb[a] = b[o + a]
+        _block_forward_columns(Hb, i, d, Y, r)
+        _block_forward(Hb, i, d, yb, 0)
+        for k in range(r):
+            v = 0.0
+            for a in range(d):
+                v += Y[a, k] * yb[a]
+            grb[k] += v
+            for k2 in range(k + 1):
+                w = 0.0
+                for a in range(d):
+                    w += Y[a, k] * Y[a, k2]
+                Sr[k, k2] += w
+        for a in range(d):
+            bb += yb[a] * yb[a]
+    ok = _schur_cholesky(Sr, r) and ok
+    for k in range(r):
+        z2[k] = grb[k]
+    _schur_solve(Sr, r, z2)
+    coef = hss - bb
+    for k in range(r):
+        coef += grb[k] * z2[k]
+    return ok and coef > 0.0, coef
+
+
+@njit
+def _kkt_solve(g, c, gs, Hb, GrT, models, offsets, b, coef, Sr, grb, z2, d_out, nu):
+    """Solve the factored system for the right-hand side (−g, −g_s, −c): Δt into d_out,
+    ν into nu; returns Δs."""
+    m, r = GrT.shape
+    n = models.shape[0]
+    # h = H⁻¹ g (in d_out), then ν = S⁻¹(c − Gr h) and bᵀh
+    for a in range(m):
+        d_out[a] = g[a]
+    for i in range(n):
+        _block_solve(Hb, i, COMPONENTS[models[i]], d_out, offsets[i])
+    bh = 0.0
+    for k in range(r):
+        nu[k] = c[k]
+    for a in range(m):
+        h = d_out[a]
+        bh += b[a] * h
+        for k in range(r):
+            nu[k] -= GrT[a, k] * h
+    _schur_solve(Sr, r, nu)
+    rhs = -gs + bh
+    for k in range(r):
+        rhs += grb[k] * nu[k]
+    ds = rhs / coef
+    for k in range(r):
+        nu[k] -= z2[k] * ds
+    # Δt = −H⁻¹ (g + b Δs + Grᵀ ν)
+    for a in range(m):
+        v = g[a] + b[a] * ds
+        for k in range(r):
+            v += GrT[a, k] * nu[k]
+        d_out[a] = -v
+    for i in range(n):
+        _block_solve(Hb, i, COMPONENTS[models[i]], d_out, offsets[i])
+    return ds
+
+
+@njit
+def _hessian_times(Hb, models, offsets, x, out):
+    """out ← H x with H = L Lᵀ block by block (Hb holding the factors)."""
+    for i in range(models.shape[0]):
+        d = COMPONENTS[models[i]]
+        o = offsets[i]
+        for a in range(d):
+            v = 0.0
+            for k in range(a, d):
+                v += Hb[i, k, a] * x[o + k]
+            out[o + a] = v
+        for a in range(d - 1, -1, -1):
+            v = 0.0
+            for k in range(a + 1):
+                v += Hb[i, a, k] * out[o + k]
+            out[o + a] = v
+
+
+@njit
+def kkt_step(g, c, Hb, GrT, geo, work, b, gs, hss):
+    """The equality-constrained Newton step, by block elimination.
+
+    Solves ``H Δt + b Δs + Grᵀν = −g``, ``bᵀΔt + h_ss Δs = −g_s``, ``Gr Δt = −c`` for Δt
+    (written into ``work``'s d), ν (``work``'s v3) and Δs, with H the block-diagonal
+    Hessian ``Hb`` (overwritten by its Cholesky factors), b (m,) the border and g_s, h_ss
+    its scalars; without a border pass b = 0, g_s = 0, h_ss = 1 (then Δs = 0). The Schur
+    complement of a V_κ whose quadratic pieces are active is badly conditioned (block
+    curvatures 3/κ⁴ beside O(1)), so while the step's slope −gᵀΔt and its quadratic form
+    ΔtᵀHΔt (equal in exact arithmetic) disagree, the solution is refined against the
+    residual of the full system (same factors, at most REFINEMENTS times), and Δt is
+    finally projected exactly onto {Gr Δt = −c}.
+
+    Returns
+    -------
+    (ok, λ², Δs): ok False when a factor fails; λ² = −(gᵀΔt + g_s Δs), the squared Newton
+    decrement when c = 0 (the step's directional derivative, which the line search uses).
+    """
+    models, offsets = geo[0], geo[1]
+    d_out, Sr, grb, nu, z2, Y, yb = work[4], work[7], work[9], work[10], work[11], work[12], \
+        work[14]
+    res_t, delta, res_c, dnu = work[15], work[16], work[17], work[18]
+    m, r = GrT.shape
+    ok, coef = _kkt_factor(Hb, GrT, models, offsets, b, hss, Sr, grb, z2, Y, yb)
+    ds = _kkt_solve(g, c, gs, Hb, GrT, models, offsets, b, coef, Sr, grb, z2, d_out, nu)
+    for it in range(REFINEMENTS + 1):
+        # the step's two decrement estimates, −(gᵀΔt + g_s Δs) and its quadratic form: they
+        # agree in exact arithmetic; refine only when they do not (ill-conditioning)
+        _hessian_times(Hb, models, offsets, d_out, delta)
+        slope = -gs * ds
+        form = hss * ds * ds
+        for a in range(m):
+            slope -= g[a] * d_out[a]
+            form += d_out[a] * (delta[a] + 2.0 * b[a] * ds)
+        if it == REFINEMENTS or abs(slope - form) <= CONSISTENCY * (abs(slope) + abs(form)):
+            break
+        # the residual of [H Grᵀ b; Gr 0 0; bᵀ 0 h_ss] [Δt; ν; Δs] + [g; c; g_s]
+        res_s = gs + hss * ds
+        for a in range(m):
+            v = g[a] + delta[a] + b[a] * ds
+            res_s += b[a] * d_out[a]
+            for k in range(r):
+                v += GrT[a, k] * nu[k]
+            res_t[a] = v
+        for k in range(r):
+            v = c[k]
+            for a in range(m):
+                v += GrT[a, k] * d_out[a]
+            res_c[k] = v
+        dds = _kkt_solve(res_t, res_c, res_s, Hb, GrT, models, offsets, b, coef, Sr, grb, z2,
+                         delta, dnu)
+        for a in range(m):
+            d_out[a] += delta[a]
+        for k in range(r):
+            nu[k] += dnu[k]
+        ds += dds
+    # exact projection onto {Gr Δt = −c} (Gr has orthonormal rows): its rounding would
+    # otherwise meet the large multipliers ν of an active quadratic piece
+    for k in range(r):
+        v = c[k]
+        for a in range(m):
+            v += GrT[a, k] * d_out[a]
+        res_c[k] = v
+    lam2 = -gs * ds
+    for a in range(m):
+        for k in range(r):
+            d_out[a] -= GrT[a, k] * res_c[k]
+        lam2 -= g[a] * d_out[a]
+    return ok, lam2, ds
+
+
+@njit
+def equality_residual(t, GrT, wr, out):
+    """out (r,) ← Gr t + wr."""
+    m, r = GrT.shape
+    for k in range(r):
+        v = wr[k]
+        for a in range(m):
+            v += GrT[a, k] * t[a]
+        out[k] = v
+
+
+@njit
+def project(t, GrT, wr, c):
+    """t ← t − Grᵀ(Gr t + wr): the nearest point of the affine set {G t + w = 0}
+    (c (r,) is scratch)."""
+    m, r = GrT.shape
+    equality_residual(t, GrT, wr, c)
+    for a in range(m):
+        v = 0.0
+        for k in range(r):
+            v += GrT[a, k] * c[k]
+        t[a] -= v
+
+
+@njit
+def lift_zero_forces(t, geo, GrT):
+    """Move t within the affine set off p_i = 0, where ‖p‖ has its kink: for each hard or
+    soft contact with ‖p_i‖ ≤ 1e-12 fmin_i, add the part in ker G of its nominal push
+    along n_i. Returns −1, or the first contact whose push has no part in ker G (then
+    p_i = 0 on the whole equilibrium set)."""
+    models, offsets, normals, alpha, fmin, fmax, e, weights = geo
+    m, r = GrT.shape
+    push = np.zeros(m)
+    coef = np.zeros(r)
+    for i in range(models.shape[0]):
+        o = offsets[i]
+        if models[i] == FRICTIONLESS:
+            continue
+        if np.sqrt(t[o] ** 2 + t[o + 1] ** 2 + t[o + 2] ** 2) > 1e-12 * fmin[i]:
+            continue
+        push[:] = 0.0
+        f = 0.5 * (fmin[i] + fmax[i])
+        for a in range(3):
+            push[o + a] = f * normals[i, a]
+        for k in range(r):
+            coef[k] = 0.0
+            for a in range(3):
+                coef[k] += GrT[o + a, k] * push[o + a]
+        for a in range(m):
+            for k in range(r):
+                push[a] -= GrT[a, k] * coef[k]
+        if np.sqrt(push[o] ** 2 + push[o + 1] ** 2 + push[o + 2] ** 2) <= 1e-12 * f:
+            return i
+        for a in range(m):
+            t[a] += push[a]
+    return -1
+
+
+@njit
+def nominal_squeeze(geo):
+    """t_nom: every contact pushing along its normal at (fmin + fmax)/2 [N]."""
+    models, offsets, normals, alpha, fmin, fmax, e, weights = geo
+    t = np.zeros(offsets[-1])
+    for i in range(models.shape[0]):
+        f = 0.5 * (fmin[i] + fmax[i])
+        o = offsets[i]
+        if models[i] == FRICTIONLESS:
+            t[o] = f
+        else:
+            for a in range(3):
+                t[o + a] = f * normals[i, a]
+    return t
+
+
+# -- damped Newton on V_κ -----------------------------------------------------------------
+@njit
+def minimize(t, kappa, eps, max_iter, geo, GrT, wr, scr, work):
+    """Damped Newton with Armijo backtracking on V_κ over {Gr t + wr = 0}.
+
+    ``t`` (m,) is a point of the affine set (V_κ finite there); it is overwritten by the
+    minimizer. Every trial point is projected back onto the affine set, so the rounding
+    of long early steps does not accumulate in the equilibrium residual. The rule: stop
+    once λ² ≤ 2·eps·V (λ² the squared Newton decrement, so λ²/2 ≈ V − V*), after one
+    last full step. Far out (λ² > EXPAND·V) the line search also tries longer steps.
+    Below λ² ≤ NEAR·V full steps are taken without a line search; a decrement that stops
+    shrinking there, a full step that makes V worse beyond rounding there, or a negative
+    decrement (no descent direction left) is the rounding floor. A step is accepted only
+    when it lowers V.
+
+    Returns
+    -------
+    (status, V, steps): status CONVERGED, BAD_START, SINGULAR, LINE_SEARCH or
+    ITERATION_LIMIT; V = V_κ(t).
+    """
+    g, g2, Hb, Hb2, d, t2, nob = work[0], work[1], work[2], work[3], work[4], work[5], work[6]
+    nob[:] = 0.0
+    zero = np.zeros(GrT.shape[1])
+    c = np.empty(GrT.shape[1])
+    m = t.shape[0]
+    V = barrier_derivatives(t, kappa, geo, scr, g, Hb)
+    if not np.isfinite(V):
+        return BAD_START, V, 0
+    lam2_prev = np.inf
+    for step in range(max_iter):
+        ok, lam2, _ = kkt_step(g, zero, Hb, GrT, geo, work, nob, 0.0, 1.0)
+        if not ok:
+            return SINGULAR, V, step
+        if lam2 < 0.0:
+            # no descent left: the rounding floor when λ² is noise beside V
+            return (CONVERGED if -lam2 <= NEAR * V else SINGULAR), V, step
+        final = lam2 <= 2.0 * eps * V
+        if final or lam2 <= NEAR * V:
+            for a in range(m):
+                t2[a] = t[a] + d[a]
+            project(t2, GrT, wr, c)
+            V2 = barrier_derivatives(t2, kappa, geo, scr, g2, Hb2)
+            if np.isfinite(V2) and V2 <= V + ROUNDING * abs(V):
+                t[:] = t2
+                V = V2
+                g, g2 = g2, g
+                Hb, Hb2 = Hb2, Hb
+                if final or lam2 >= lam2_prev:
+                    return CONVERGED, V, step + 1
+                lam2_prev = lam2
+                continue
+            # the full step is worse beyond rounding although λ² ≤ NEAR·V: the precision of
+            # the Newton direction is exhausted (the rounding floor)
+            return CONVERGED, V, step
+        alpha = 1.0
+        if lam2 > EXPAND * V:
+            alpha = _expanded_step(t, d, V, lam2, kappa, geo, GrT, wr, scr, t2, c)
+            if alpha == 0.0:
+                alpha = 0.5
+        accepted = False
+        for _ in range(HALVINGS):
+            for a in range(m):
+                t2[a] = t[a] + alpha * d[a]
+            project(t2, GrT, wr, c)
+            V2 = barrier_derivatives(t2, kappa, geo, scr, g2, Hb2)
+            if V2 <= V - ARMIJO * alpha * lam2 and V2 < V:
+                accepted = True
+                break
+            alpha *= 0.5
+        if not accepted:
+            return LINE_SEARCH, V, step
+        t[:] = t2
+        V = V2
+        g, g2 = g2, g
+        Hb, Hb2 = Hb2, Hb
+        lam2_prev = lam2
+    return ITERATION_LIMIT, V, max_iter
+
+
+@njit
+def _expanded_step(t, d, V, lam2, kappa, geo, GrT, wr, scr, t2, c):
+    """Far from the minimizer (λ² > EXPAND·V) a barrier term dominates and a Newton
+    step only widens its margin by a third; try α = 1, 2, 4, … (up to 2^EXPANSIONS) and
+    keep the best that satisfies Armijo. Returns that α, or 0 when α = 1 fails."""
+    m = t.shape[0]
+    best = V
+    best_alpha = 0.0
+    alpha = 1.0
+    for _ in range(EXPANSIONS + 1):
+        for a in range(m):
+            t2[a] = t[a] + alpha * d[a]
+        project(t2, GrT, wr, c)
+        V2 = barrier_value(t2, kappa, geo, scr)
+        if not (V2 <= V - ARMIJO * alpha * lam2 and V2 < best):
+            break
+        best = V2
+        best_alpha = alpha
+        alpha *= 2.0
+    return best_alpha
+
+
+# -- the whole fast path of barrier:newton ---------------------------------------------
+@njit
+def barrier_core(positions, normals, models, mu, fmin, fmax, weights, torsion,
+                 reference_point, wrench, kappa_rel, eps, max_iter, warm, t_out, u_out,
+                 scr, work):
+    """G, its reduction, the test w ∈ range(G), the start, Newton on V_κ̄ and the
+    Proposition 2 test — one grasp, no Python in between. The start is the warm start or
+    the nominal squeeze, projected onto the equilibrium set and lifted off p_i = 0; when
+    it lies outside Ω^κ̄, a loose minimization of V_K (K = min fmin) comes first (its
+    steps are counted).
+
+    Parameters
+    ----------
+    positions … wrench : the grasp's arrays (see :class:`gfobench.problems.Grasp`).
+    kappa_rel : κ̄ = kappa_rel · min fmin;  eps : the stopping rule λ² ≤ 2·eps·V;
+    max_iter : Newton steps allowed;  warm : (m,) a start t, or (0,) for t_nom.
+    t_out : (m,) out, the forces;  u_out : (6,) out, the certificate multiplier of a
+    wrench outside range(G).
+
+    Returns
+    -------
+    (code, V, steps, κ̄): code OPTIMAL, OUTSIDE_RANGE, NOT_IN_OMEGA or a Newton failure;
+    V = V_κ̄(t_out) (= V_0 when OPTIMAL).
+    """
+    G = eq.grasp_matrix(positions, normals, models, reference_point)
+    scale = eq.wrench_scale(eq.grasp_length(positions, reference_point))
+    rank, Gr, wr, t_p, residual, u, T = eq.reduce_equilibrium(G, wrench, scale)
+    kappa = kappa_rel * np.min(fmin)
+    if residual > eq.RANGE_TOL:
+        u_out[:] = u
+        return OUTSIDE_RANGE, np.nan, 0, kappa
+    geo = contact_geometry(models, normals, mu, fmin, fmax, weights, torsion)
+    GrT = np.ascontiguousarray(Gr.T)
+    t = t_out
+    c = np.empty(GrT.shape[1])
+    if warm.shape[0] == t.shape[0]:
+        t[:] = warm
+        project(t, GrT, wr, c)
+        if not np.isfinite(barrier_value(t, kappa, geo, scr)):
+            t[:] = nominal_squeeze(geo)
+            project(t, GrT, wr, c)
+    else:
+        t[:] = nominal_squeeze(geo)
+        project(t, GrT, wr, c)
+    if lift_zero_forces(t, geo, GrT) >= 0:
+        return ZERO_FORCE, np.nan, 0, kappa
+    early = 0
+    if max_sigma(t, geo, scr) >= -kappa:
+        # a start outside Ω^κ̄ meets the stiff quadratic pieces (curvature 3/κ̄⁴); a loose
+        # minimization of V_K with the mild K = min fmin first brings it near the centre
+        _, _, early = minimize(t, np.min(fmin), LOOSE, max_iter, geo, GrT, wr, scr, work)
+    status, V, steps = minimize(t, kappa, eps, max_iter, geo, GrT, wr, scr, work)
+    steps += early
+    if status != CONVERGED:
+        return status, V, steps, kappa
+    if max_sigma(t, geo, scr) < -kappa:
+        return OPTIMAL, V, steps, kappa
+    return NOT_IN_OMEGA, V, steps, kappa
+
+
+@njit
+def barrier_solve(positions, normals, models, mu, fmin, fmax, weights, torsion,
+                  reference_point, wrench, kappa_rel, eps, max_iter, warm):
+    """:func:`barrier_core` with its own workspace. Returns (code, t, V, steps, κ̄, u)."""
+    n = models.shape[0]
+    m = eq.contact_offsets(models)[-1]
+    t = np.empty(m)
+    u = np.zeros(6)
+    code, V, steps, kappa = barrier_core(
+        positions, normals, models, mu, fmin, fmax, weights, torsion, reference_point,
+        wrench, kappa_rel, eps, max_iter, warm, t, u, make_scratch(), make_work(n, m),
+    )
+    return code, t, V, steps, kappa, u
+
+
+@njit
+def barrier_batch(positions, normals, models, mu, fmin, fmax, weights, torsion,
+                  reference_point, wrench, kappa_rel, eps, max_iter):
+    """:func:`barrier_core` over N grasps with the same contact models, one workspace.
+
+    Parameters
+    ----------
+    positions, normals : (N, n, 3);  models : (n,);  mu, fmin, fmax, torsion : (N, n);
+    weights : (N, n, 3);  reference_point : (N, 3);  wrench : (N, 6).
+
+    Returns
+    -------
+    codes (N,), forces (N, m), V (N,), steps (N,).
+    """
+    N, n = mu.shape
+    m = eq.contact_offsets(models)[-1]
+    codes = np.empty(N, dtype=np.int64)
+    forces = np.empty((N, m))
+    values = np.empty(N)
+    steps = np.empty(N, dtype=np.int64)
+    u = np.zeros(6)
+    scr = make_scratch()
+    work = make_work(n, m)
+    none = np.empty(0)
+    for k in range(N):
+        code, V, s, kappa = barrier_core(
+            positions[k], normals[k], models, mu[k], fmin[k], fmax[k], weights[k],
+            torsion[k], reference_point[k], wrench[k], kappa_rel, eps, max_iter, none,
+            forces[k], u, scr, work,
+        )
+        codes[k] = code
+        values[k] = V
+        steps[k] = s
+    return codes, forces, values, steps
+
+
+# -- pieces for the Python-side procedure (Proposition 3, phase I, tracking) ------------
+@njit
+def prepare(positions, normals, models, mu, fmin, fmax, weights, torsion, reference_point,
+            wrench):
+    """The reduced problem of a grasp: (geo, GrT, wr, T, residual, u_out)."""
+    G = eq.grasp_matrix(positions, normals, models, reference_point)
+    scale = eq.wrench_scale(eq.grasp_length(positions, reference_point))
+    rank, Gr, wr, t_p, residual, u, T = eq.reduce_equilibrium(G, wrench, scale)
+    geo = contact_geometry(models, normals, mu, fmin, fmax, weights, torsion)
+    return geo, np.ascontiguousarray(Gr.T), wr, T, residual, u
+
+
+@njit
+def start_point(geo, GrT, wr):
+    """The projected nominal squeeze t_nom − Grᵀ(Gr t_nom + wr), lifted off p_i = 0
+    (:func:`lift_zero_forces`). Returns (t, the contact forced to p_i = 0 or −1)."""
+    t = nominal_squeeze(geo)
+    project(t, GrT, wr, np.empty(GrT.shape[1]))
+    return t, lift_zero_forces(t, geo, GrT)
+
+
+@njit
+def minimize_from(t, kappa, eps, max_iter, geo, GrT, wr):
+    """:func:`minimize` with its own workspace; t is overwritten. Returns (status, V,
+    steps, max σ)."""
+    scr = make_scratch()
+    work = make_work(geo[0].shape[0], t.shape[0])
+    status, V, steps = minimize(t, kappa, eps, max_iter, geo, GrT, wr, scr, work)
+    return status, V, steps, max_sigma(t, geo, scr)
+
+
+@njit
+def kappa_sensitivity(t, kappa, geo, GrT):
+    """dt̂/dκ at the minimizer t of V_κ: the implicit-function derivative
+    −[H Grᵀ; Gr 0]⁻¹ [∂²V/∂t∂κ; 0] (in ker G). Returns (ok, dt/dκ (m,))."""
+    scr = make_scratch()
+    m = t.shape[0]
+    work = make_work(geo[0].shape[0], m)
+    barrier_derivatives(t, kappa, geo, scr, work[0], work[2])
+    dg = np.zeros(m)
+    kappa_gradient(t, kappa, geo, scr, dg)
+    ok, _, _ = kkt_step(dg, np.zeros(GrT.shape[1]), work[2], GrT, geo, work, np.zeros(m), 0.0,
+                        1.0)
+    return ok, work[4].copy()
+
+
+@njit
+def sigmas(t, geo):
+    """Every σ_ij(t), (n, 3), NaN past a model's constraint count."""
+    return sigma_matrix(t, geo, make_scratch())
+
+
+@njit
+def penalty_duals(t, kappa, geo):
+    """The multipliers a V_κ minimizer holds: λ_ij = ω_ij φ'_κ(σ_ij(t)) ((n, 3), NaN past a
+    model's count), with ∇V_κ(t) (m,) (= Σ λ_ij ∇σ_ij)."""
+    scr = make_scratch()
+    n = geo[0].shape[0]
+    weights = geo[7]
+    lam = np.full((n, 3), np.nan)
+    g = np.zeros(t.shape[0])
+    Hb = np.zeros((n, 4, 4))
+    barrier_derivatives(t, kappa, geo, scr, g, Hb)
+    for i in range(n):
+        J = contact_values(i, t, geo, scr[0])
+        for j in range(J):
+            lam[i, j] = weights[i, j] * phi_at(scr[0][j], kappa)[1]
+    return lam, g
+
+
+# -- phase I: max s s.t. σ_ij(t) + s ≤ 0, G t + w = 0, by a log-barrier path ------------
+#
+# Each constraint σ_ij + s ≤ 0 enters through the standard barrier of its cone (the cones of
+# :mod:`gfobench.problems.conic`): −log(u² − ‖x‖²) for a norm row (‖x‖ ≤ u, barrier
+# parameter 2) and −log q for an affine row (q ≥ 0, parameter 1):
+#
+#   max force (hard, soft)   u = fmax − s,           x = p
+#   friction (hard)          u = (n·p − s)/α,        x = p
+#   friction (soft)          u = (n·p − s)/α,        x = (p, m/e)
+#   min force                q = n·p − fmin − s
+#   frictionless             q = fmax − λ − s,  q = λ − fmin − s
+#
+# Unlike −log(−σ − s), these are smooth at p = 0, where the margin optimum of an infeasible
+# grasp often lies (a contact that cannot help pushes nothing). The variables of a contact's
+# terms are z = (its components, s); each term adds to the block of its contact, to the
+# border ∂²F/∂t∂s and to the scalars ∂F/∂s, ∂²F/∂s².
+
+
+@njit
+def _cone_rows(i, geo):
+    """Contact i's phase-I rows: (count, kinds (3,), U (3, 5), C (3,), SQ (3, 4)) — kind 1 a
+    norm row ‖x‖ ≤ u with u = U·z + C and x_a² weighted by SQ, kind 0 an affine row
+    q = U·z + C (z = (components, s), s in slot 4)."""
+    models, offsets, normals, alpha, fmin, fmax, e, weights = geo
+    kinds = np.zeros(3, dtype=np.int64)
+    U = np.zeros((3, 5))
+    C = np.zeros(3)
+    SQ = np.zeros((3, 4))
+    if models[i] == FRICTIONLESS:
+        U[0, 0], U[0, 4], C[0] = -1.0, -1.0, fmax[i]
+        U[1, 0], U[1, 4], C[1] = 1.0, -1.0, -fmin[i]
+        return 2, kinds, U, C, SQ
+    kinds[0] = 1
+    U[0, 4], C[0] = -1.0, fmax[i]
+    for a in range(3):
+        SQ[0, a] = 1.0
+        SQ[2, a] = 1.0
+        U[1, a] = normals[i, a]
+        U[2, a] = normals[i, a] / alpha[i]
+    U[1, 4], C[1] = -1.0, -fmin[i]
+    kinds[2] = 1
+    U[2, 4] = -1.0 / alpha[i]
+    if models[i] == SOFT:
+        SQ[2, 3] = 1.0 / (e[i] * e[i])
+    return 3, kinds, U, C, SQ
+
+
+@njit
+def _phase1_contact(i, t, s, geo, z, grad, hess, want):
+    """Contact i's barrier terms at (t, s): returns (Σ f, (∂f/∂s) of each row (3,)), and
+    with ``want`` their gradient ``grad`` (5,) and Hessian ``hess`` (5, 5) in z (slot 4 is
+    s; unused component slots stay zero). Σ f is +∞ outside the domain."""
+    d = COMPONENTS[geo[0][i]]
+    o = geo[1][i]
+    count, kinds, U, C, SQ = _cone_rows(i, geo)
+    for a in range(5):
+        z[a] = 0.0
+    for a in range(d):
+        z[a] = t[o + a]
+    z[4] = s
+    shares = np.zeros(3)
+    total = 0.0
+    if want:
+        grad[:] = 0.0
+        hess[:, :] = 0.0
+    dQ = np.zeros(5)
+    for j in range(count):
+        u = C[j]
+        for a in range(5):
+            u += U[j, a] * z[a]
+        if kinds[j] == 0:
+            if not u > 0.0:
+                return np.inf, shares
+            total -= np.log(u)
+            shares[j] = -U[j, 4] / u
+            if want:
+                for a in range(5):
+                    grad[a] -= U[j, a] / u
+                    for c in range(5):
+                        hess[a, c] += U[j, a] * U[j, c] / (u * u)
+            continue
+        Q = u * u
+        for a in range(4):
+            Q -= SQ[j, a] * z[a] * z[a]
+        if not (u > 0.0 and Q > 0.0):
+            return np.inf, shares
+        total -= np.log(Q)
+        for a in range(5):
+            dQ[a] = 2.0 * u * U[j, a] - (2.0 * SQ[j, a] * z[a] if a < 4 else 0.0)
+        shares[j] = -dQ[4] / Q
+        if want:
+            for a in range(5):
+                grad[a] -= dQ[a] / Q
+                for c in range(5):
+                    d2Q = 2.0 * U[j, a] * U[j, c] - (2.0 * SQ[j, a] if a == c and a < 4 else 0.0)
+                    hess[a, c] += dQ[a] * dQ[c] / (Q * Q) - d2Q / Q
+    return total, shares
+
+
+@njit
+def phase1_derivatives(t, s, tau, geo, g, Hb, b):
+    """F_τ with its derivatives: g (m,) = ∂F/∂t, Hb the t-blocks of ∇²F, b (m,) the
+    border ∂²F/∂t∂s. Returns (F, ∂F/∂s, ∂²F/∂s²)."""
+    models, offsets = geo[0], geo[1]
+    z = np.zeros(5)
+    grad = np.zeros(5)
+    hess = np.zeros((5, 5))
+    F = -tau * s
+    gs = -tau
+    hss = 0.0
+    for i in range(models.shape[0]):
+        f, _ = _phase1_contact(i, t, s, geo, z, grad, hess, True)
+        if not f < np.inf:
+            return np.inf, np.nan, np.nan
+        F += f
+        d = COMPONENTS[models[i]]
+        o = offsets[i]
+        for a in range(d):
+            g[o + a] = grad[a]
+            b[o + a] = hess[a, 4]
+            for c in range(d):
+                Hb[i, a, c] = hess[a, c]
+        gs += grad[4]
+        hss += hess[4, 4]
+    return F, gs, hss
+
+
+@njit
+def barrier_parameter(models):
+    """Σ of the phase-I barriers' parameters: 2 per norm row, 1 per affine row (the
+    duality gap of a centred point is this over τ)."""
+    total = 0
+    for i in range(models.shape[0]):
+        total += 2 if models[i] == FRICTIONLESS else 5
+    return total
+
+
+@njit
+def phase1(t, geo, GrT, wr, max_iter, gap_tol):
+    """Phase I by a log-barrier path on (t, s): centre F_τ by damped Newton (the bordered
+    step of :func:`kkt_step`), then τ ← 10 τ, until a verdict.
+
+    ``t`` (m,) is a point of the affine set; it is overwritten. The start is
+    s = −max σ(t) − min fmin and τ₀ = Σ ∂(barriers)/∂s there (∂F/∂s = 0). After each
+    centring, with the duality gap γ = (barrier parameter)/τ ≥ s* − s:
+
+    * s > 0 and γ ≤ s: FEASIBLE (t strictly inside, margin s ≥ s*/2);
+    * s < 0 and γ ≤ −s/2: INFEASIBLE (s* ≤ s + γ < 0);
+    * γ ≤ gap_tol: BORDERLINE (|s*| ≤ gap_tol).
+
+    Returns
+    -------
+    (status, s, τ, steps, ν (r,)): ν the multipliers of Gr t + wr = 0 at the last
+    centred point (u = T ν/τ); status SINGULAR, LINE_SEARCH or ITERATION_LIMIT on failure.
+    """
+    models, fmin = geo[0], geo[4]
+    n = models.shape[0]
+    m = t.shape[0]
+    r = GrT.shape[1]
+    scr = make_scratch()
+    work = make_work(n, m)
+    g, g2, Hb, Hb2, d, t2, b = work[0], work[1], work[2], work[3], work[4], work[5], work[6]
+    b2 = np.zeros(m)
+    zero = np.zeros(r)
+    c = np.empty(r)
+    nu = np.zeros(r)
+    worst = max_sigma(t, geo, scr)
+    if not np.isfinite(worst):
+        return BAD_START, np.nan, np.nan, 0, nu
+    s = -worst - np.min(fmin)
+    z = np.zeros(5)
+    tau = 0.0
+    for i in range(n):
+        f, shares = _phase1_contact(i, t, s, geo, z, z, z.reshape((1, 5)), False)
+        for j in range(3):
+            tau += shares[j]
+    parameter = barrier_parameter(models)
+    steps = 0
+    for _ in range(OUTER_LIMIT):
+        F, gs, hss = phase1_derivatives(t, s, tau, geo, g, Hb, b)
+        centred = False
+        for _ in range(max_iter):
+            ok, lam2, ds = kkt_step(g, zero, Hb, GrT, geo, work, b, gs, hss)
+            if not ok:
+                return SINGULAR, s, tau, steps, nu
+            for k in range(r):
+                nu[k] = work[10][k]
+            if lam2 <= CENTRED:
+                centred = True
+                break
+            alpha = 1.0
+            accepted = False
+            for _ in range(HALVINGS):
+                for a in range(m):
+                    t2[a] = t[a] + alpha * d[a]
+                project(t2, GrT, wr, c)
+                s2 = s + alpha * ds
+                F2, gs2, hss2 = phase1_derivatives(t2, s2, tau, geo, g2, Hb2, b2)
+                # in the quadratic region (λ² ≤ PHASE1_NEAR) the full step is taken once it
+                # stays in the domain: its decrease is below the rounding of F
+                if F2 <= F - ARMIJO * alpha * lam2 or (lam2 <= PHASE1_NEAR and F2 < np.inf):
+                    accepted = True
+                    break
+                alpha *= 0.5
+            steps += 1
+            if not accepted:
+                return LINE_SEARCH, s, tau, steps, nu
+            t[:] = t2
+            s = s2
+            F, gs, hss = F2, gs2, hss2
+            g, g2 = g2, g
+            Hb, Hb2 = Hb2, Hb
+            b, b2 = b2, b
+        if not centred:
+            return ITERATION_LIMIT, s, tau, steps, nu
+        gap = parameter / tau
+        if s > 0.0 and gap <= s:
+            return FEASIBLE, s, tau, steps, nu
+        if s < 0.0 and gap <= -0.5 * s:
+            return INFEASIBLE, s, tau, steps, nu
+        if gap <= gap_tol:
+            return BORDERLINE, s, tau, steps, nu
+        tau *= TAU_GROWTH
+    return ITERATION_LIMIT, s, tau, steps, nu
+
+
+@njit
+def phase1_duals(t, s, tau, geo):
+    """The barrier duals λ_ij = (∂f_ij/∂s)/τ of each row's barrier f_ij ((n, 3), NaN past
+    a model's count; Σλ = 1 on the central path) — for a norm row the head of its cone
+    dual times the factor of :func:`gfobench.problems.conic.certificate_from_duals`."""
+    n = geo[0].shape[0]
+    z = np.zeros(5)
+    lam = np.full((n, 3), np.nan)
+    for i in range(n):
+        f, shares = _phase1_contact(i, t, s, geo, z, z, z.reshape((1, 5)), False)
+        for j in range(CONSTRAINTS[geo[0][i]]):
+            lam[i, j] = shares[j] / tau
+    return lam
+
+
+# -- tracking (paper §5) -------------------------------------------------------------------
+@njit
+def track_update(law, t, w_prev, w_new, gain, zeta_dt_max, kappa, geo, GrT, T, scr, work):
+    """One update of a tracking law at a new wrench sample, t (m,) overwritten.
+
+    ``PREDICTOR``: the corrected predictor ẏ = −H⁻¹(λ ∂V/∂y + ∂²V/∂y∂w ẇ) over one
+    sample: with H, g at t, the step solves ``H Δt + Grᵀν = −gain·g``,
+    ``Gr Δt = −(Gr t + wr(w_new))`` (gain = λΔt; wr(w) = Tᵀw).
+
+    ``PAPER``: the paper's law (15) with ζ of (16): t is first carried to the new affine
+    set with y fixed (t += Δt_p, Δt_p = −Grᵀ Tᵀ(w_new − w_prev), the least-norm
+    particular solution's change), then ``t += ζΔt · Δt_N`` with Δt_N the Newton step at
+    that point, ``ζΔt = gain + ∇Vᵀ Δt_p / λ²`` (∂V/∂wᵀẇ·Δt over gᵀH⁻¹g), clamped to
+    [0, zeta_dt_max] (erratum 3).
+
+    Returns ζΔt (NaN for the predictor).
+    """
+    g, Hb = work[0], work[2]
+    d = work[4]
+    m, r = GrT.shape
+    c = np.empty(r)
+    if law == PREDICTOR:
+        barrier_derivatives(t, kappa, geo, scr, g, Hb)
+        for a in range(m):
+            g[a] *= gain
+        for k in range(r):
+            v = 0.0
+            for a in range(m):
+                v += GrT[a, k] * t[a]
+            for q in range(6):
+                v += T[q, k] * w_new[q]
+            c[k] = v
+        ok, lam2, _ = kkt_step(g, c, Hb, GrT, geo, work, work[6], 0.0, 1.0)
+        if ok:
+            for a in range(m):
+                t[a] += d[a]
+        return np.nan
+    dwr = np.zeros(r)
+    for k in range(r):
+        for q in range(6):
+            dwr[k] += T[q, k] * (w_new[q] - w_prev[q])
+    shift = np.zeros(m)
+    for a in range(m):
+        for k in range(r):
+            shift[a] -= GrT[a, k] * dwr[k]
+        t[a] += shift[a]
+    barrier_derivatives(t, kappa, geo, scr, g, Hb)
+    dV = 0.0
+    for a in range(m):
+        dV += g[a] * shift[a]
+    for k in range(r):
+        c[k] = 0.0
+    ok, lam2, _ = kkt_step(g, c, Hb, GrT, geo, work, work[6], 0.0, 1.0)
+    if not ok:
+        return np.nan
+    if lam2 > 0.0:
+        zdt = gain + dV / lam2
+    elif dV == 0.0:
+        zdt = gain
+    else:
+        zdt = np.inf if dV > 0.0 else -np.inf
+    zdt = min(max(zdt, 0.0), zeta_dt_max)
+    for a in range(m):
+        t[a] += zdt * d[a]
+    return zdt
+
+
+@njit
+def reduced_gradient_norm(t, kappa, geo, GrT, scr, work):
+    """‖∂V_κ/∂y‖ = ‖(I − GrᵀGr) ∇V_κ(t)‖ (y in any orthonormal basis of ker G)."""
+    g, Hb = work[0], work[2]
+    barrier_derivatives(t, kappa, geo, scr, g, Hb)
+    m, r = GrT.shape
+    coef = np.zeros(r)
+    for k in range(r):
+        for a in range(m):
+            coef[k] += GrT[a, k] * g[a]
+    total = 0.0
+    for a in range(m):
+        v = g[a]
+        for k in range(r):
+            v -= GrT[a, k] * coef[k]
+        total += v * v
+    return np.sqrt(total)

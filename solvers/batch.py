@@ -1,0 +1,130 @@
+"""Solving many grasps at once with ``barrier:newton`` (for users who evaluate thousands
+of candidate grasps).
+
+Grasps with the same sequence of contact models are stacked into arrays over the batch
+(struct of arrays: positions (N, n, 3), μ (N, n), …) and solved by one compiled loop
+(:func:`gfobench.solvers._newton_kernels.barrier_batch`) that runs, per grasp, exactly
+what a single ``barrier:newton`` solve runs first: G, its reduction, the test
+w ∈ range(G), Newton on V_κ̄ and Proposition 2. A grasp that needs more of the paper's
+procedure (Proposition 2 fails at κ̄, or Newton fails) is handed to the single solver, so
+every answer is the single solve's answer. One core, no threads.
+
+:func:`solve_arrays` takes the struct of arrays directly (the fast entry point);
+:func:`solve_batch` takes :class:`~gfobench.problems.Grasp` objects and stacks them.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from gfobench.problems import Grasp
+
+from . import _newton_kernels as K
+from .newton import PROFILE_EPS, BarrierNewton
+
+#: the per-grasp fields of a batch, in :func:`solve_arrays`' order, with their shapes
+FIELDS = (("positions", "(N, n, 3) [m]"), ("normals", "(N, n, 3)"), ("mu", "(N, n)"),
+          ("fmin", "(N, n) [N]"), ("fmax", "(N, n) [N]"), ("weights", "(N, n, 3)"),
+          ("torsion", "(N, n) [m]"), ("reference_point", "(N, 3) [m]"),
+          ("external_wrench", "(N, 6) [N, N·m]"))
+
+
+@dataclass(frozen=True)
+class BatchResult:
+    """What a batch solve found, in the order of the grasps given.
+
+    Attributes
+    ----------
+    status : (N,) str, ``optimal``, ``infeasible``, ``failed`` or ``timeout``.
+    forces : list of N t arrays (len(t),) [N, N·m], None where not ``optimal``.
+    objective : (N,) V_0 at the forces (NaN where not ``optimal``).
+    iterations : (N,) Newton steps.
+    """
+
+    status: np.ndarray
+    forces: list[np.ndarray | None]
+    objective: np.ndarray
+    iterations: np.ndarray
+
+
+def solve_batch(grasps: Sequence[Grasp], settings: str = "default", **options) -> BatchResult:
+    """Solve every grasp of ``grasps`` with ``barrier:newton`` at profile ``settings``.
+
+    ``options`` are :class:`gfobench.solvers.newton.BarrierNewton`'s (κ_rel, m, …).
+    Grasps may mix contact-model sequences; each sequence is one compiled batch.
+    """
+    N = len(grasps)
+    status = np.empty(N, dtype="<U10")
+    forces: list[np.ndarray | None] = [None] * N
+    objective = np.full(N, np.nan)
+    iterations = np.zeros(N, dtype=np.int64)
+    groups: dict[bytes, list[int]] = {}
+    for k, grasp in enumerate(grasps):
+        groups.setdefault(grasp.models.tobytes(), []).append(k)
+    for members in groups.values():
+        chosen = [grasps[k] for k in members]
+        arrays = {name: _stack([getattr(g, name) for g in chosen]) for name, _ in FIELDS}
+        part = solve_arrays(chosen[0].models, settings=settings, names=[g.name for g in chosen],
+                            **arrays, **options)
+        for row, k in enumerate(members):
+            status[k] = part.status[row]
+            forces[k] = part.forces[row]
+            objective[k] = part.objective[row]
+            iterations[k] = part.iterations[row]
+    return BatchResult(status=status, forces=forces, objective=objective,
+                       iterations=iterations)
+
+
+def solve_arrays(models, positions, normals, mu, fmin, fmax, weights, torsion, reference_point,
+                 external_wrench, settings: str = "default", names: Sequence[str] | None = None,
+                 **options) -> BatchResult:
+    """Solve N grasps given as a struct of arrays, all with the contact models ``models``.
+
+    Parameters
+    ----------
+    models : (n,) int model codes, shared by every grasp.
+    positions … external_wrench : the per-grasp arrays of :data:`FIELDS` (SI units,
+        the layout of :class:`~gfobench.problems.Grasp`'s attributes with a leading N).
+    settings : accuracy profile;  names : grasp names for the results of the grasps handed
+        to the single solver (default ``batch-<k>``);  options : BarrierNewton's.
+    """
+    solver = BarrierNewton(**options)
+    eps = PROFILE_EPS[settings]
+    models = _read_only(models, np.int64)
+    arrays = [_read_only(a, float) for a in (positions, normals, mu, fmin, fmax, weights,
+                                             torsion, reference_point, external_wrench)]
+    codes, t, V, steps = K.barrier_batch(arrays[0], arrays[1], models, *arrays[2:],
+                                         solver.kappa_rel, eps, solver.max_iterations)
+    N = len(codes)
+    status = np.where(codes == K.OPTIMAL, "optimal", "infeasible").astype("<U10")
+    forces: list[np.ndarray | None] = [t[k] if codes[k] == K.OPTIMAL else None for k in range(N)]
+    objective = np.where(codes == K.OPTIMAL, V, np.nan)
+    iterations = steps.copy()
+    for k in np.flatnonzero((codes != K.OPTIMAL) & (codes != K.OUTSIDE_RANGE)):
+        grasp = Grasp(name=names[k] if names is not None else f"batch-{k}", positions=arrays[0][k],
+                      normals=arrays[1][k], models=models, mu=arrays[2][k], fmin=arrays[3][k],
+                      fmax=arrays[4][k], weights=arrays[5][k], torsion=arrays[6][k],
+                      reference_point=arrays[7][k], external_wrench=arrays[8][k])
+        result = solver.solve(grasp, settings)
+        status[k] = result.status
+        forces[k] = result.forces
+        objective[k] = np.nan if result.objective is None else result.objective
+        iterations[k] = result.iterations or 0
+    return BatchResult(status=status, forces=forces, objective=objective, iterations=iterations)
+
+
+def _stack(arrays: list[np.ndarray]) -> np.ndarray:
+    """np.stack of equal-shape arrays, by one concatenation (a few times faster)."""
+    return np.concatenate(arrays).reshape((len(arrays), *arrays[0].shape))
+
+
+def _read_only(values, dtype) -> np.ndarray:
+    """A read-only contiguous view of ``values`` (as a Grasp's own arrays are, so the
+    batch runs the same compiled code as a single solve; the caller's array is left
+    writable)."""
+    view = np.ascontiguousarray(values, dtype=dtype).view()
+    view.setflags(write=False)
+    return view

@@ -1,0 +1,434 @@
+"""The paper's barrier/Newton solvers: ``barrier:newton`` and ``barrier:newton-phase1``.
+
+Both minimize the paper's cost V_κ (eq. 14, :mod:`gfobench.problems.cost`) over the
+equilibrium set {t : G t + w = 0} by damped Newton with an Armijo line search, in t, with
+the structured step of :mod:`gfobench.solvers._newton_kernels` (block-diagonal Hessian,
+an r×r Schur complement of the row-reduced G, O(n) per step). A wrench outside range(G)
+is ``infeasible`` at once, with the certificate ``(u_out, λ = 0)``.
+
+``barrier:newton`` — the procedure of §6 (Problem 1), with DESIGN.md's errata 4 and 5:
+
+1. κ̄ = κ_rel · min fmin (κ_rel = 1e-2); minimize V_κ̄ from the projected nominal squeeze
+   (every contact pushing along n at (fmin + fmax)/2) or the warm start. A start outside
+   Ω^κ̄ would meet the stiff quadratic pieces of V_κ̄ (curvature 3/κ̄⁴): a loose
+   minimization of V_K with K = min fmin comes first (the minimizer of V_κ̄ is unchanged;
+   it halves the Newton steps on loaded grasps).
+2. Proposition 2: when every σ_ij < −κ at the minimizer it is argmin V_0 → ``optimal``.
+3. Proposition 3 (as DESIGN.md reads it): ``infeasible`` when the box 𝒴 of eq. (20)
+   around ŷ_κ holds no feasible point; y = Aᵀt in an orthonormal basis A of ker G.
+   Δk_i = safety · κ · max over a grid of ξ of |[dŷ/dξ]_i| (dŷ/dξ = −H⁻¹ ∂²V/∂y∂ξ at
+   (ξ, ŷ_ξ), the implicit-function theorem), and at least safety · max |ŷ_ξ,i − ŷ_κ,i|
+   (the displacement the grid itself shows). The grid is ξ_j = κ · m^(−j/8),
+   j = 0 … 8 (from κ down to κ/m; the next level's grid goes on from there), each ŷ_ξ a
+   warm-started Newton minimization. The sup over (0, κ/m) is left to the safety factor
+   (10): for a feasible grasp ŷ_ξ stops moving once ξ is below the optimum's margin, and
+   |dŷ/dξ| stays of the order of the sampled values (an active quadratic piece's
+   curvature 3/ξ⁴ grows as fast as its ξ-derivative 12(σ+ξ)/ξ⁵ times ξ). When a grid
+   minimization fails (the Newton system of V_ξ becomes too ill-conditioned for small ξ
+   on an infeasible grasp), the grid ends there and the box is built from the points
+   computed. When a grid point already satisfies Proposition 2, the procedure stops with
+   ``optimal`` (step 2 at k = ξ). The box test is a margin solve restricted to the box
+   (Clarabel on :func:`gfobench.problems.conic.conic_constraints` plus the box rows);
+   ``infeasible`` only when its s* < −max(1e-6, 10·tol) · max fmax. A larger box only
+   makes the test more cautious (an infeasible grasp has no feasible point in any box).
+   The certificate attached is the one the V_κ minimizer holds: λ_ij ∝ ω_ij φ'_κ(σ_ij),
+   u ∝ −T Gr ∇V_κ (stationarity makes t_κ minimize Σλσ(t) + uᵀ(G t + w), so the checker's
+   bound is at least Σλ_ij σ_ij(t_κ)); it is attached when that sum is positive (the
+   violated pieces dominate), otherwise the verdict stands without one.
+4. Otherwise κ ← κ/m (m = 10) and back to 1, at most ``max_reductions`` (4) times; then
+   ``failed`` with ``info["reason"] = "undetermined"``.
+
+``barrier:newton-phase1`` — feasibility first: the margin problem max s s.t.
+σ_ij(t) + s ≤ 0, G t + w = 0 by a log-barrier path-following method on (t, s) with the
+same Newton core (the margin variable is a border of the Schur system; each constraint
+enters through the standard barrier of its cone, smooth at p = 0). It ends with a
+strictly interior start (s > 0), then the minimizer of V_0 (κ = 0) → ``optimal``; or with
+s* < 0 proved by the centred duality gap, and the certificate λ_ij = (∂f_ij/∂s)/τ (the
+barrier duals), u = T ν/τ (ν the equality multipliers), normalized to Σλ = 1 →
+``infeasible``; or, when the gap closes with s* ≈ 0, ``failed`` with reason
+``borderline``. A contact whose force is zero on the whole equilibrium set (σ's kink)
+makes its minimum-force row violated everywhere: ``infeasible`` with that row's
+certificate.
+
+Stopping rule: Newton stops once λ² ≤ 2·eps·V (λ² the squared Newton decrement, so λ²/2
+estimates V − V*) and takes that last full step; eps = 1e-6, 1e-10, 1e-14 at the profiles
+``low``, ``default``, ``high``. Deep in Newton's region of quadratic convergence the last
+step squares the error: V − V* ≲ (eps)² V, far inside the targets (V within 1e-9 and
+forces within 1e-6 of the optimum at ``default``, forces within 1e-9 at ``high``, which
+the tests check against an independent oracle).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numba
+import numpy as np
+
+from gfobench import __version__
+from gfobench.problems import Grasp
+from gfobench.problems import equilibrium as eq
+from gfobench.problems.check import PROFILE_TOL, Certificate
+from gfobench.problems.cost import KAPPA_REL
+
+from . import _newton_kernels as K
+from . import common
+from .base import Result, Solver
+
+#: the stopping rule λ² ≤ 2·eps·V of each profile
+PROFILE_EPS = {"low": 1e-6, "default": 1e-10, "high": 1e-14}
+#: the Δk grid: ξ_j = κ · m^(−j/GRID_STEPS), j = 0 … GRID_STEPS (from κ down to κ/m)
+GRID_STEPS = 8
+#: Δk safety factor (a larger box only makes the Proposition-3 test more cautious)
+SAFETY = 10.0
+#: phase I: the duality gap below which s* ≈ 0 is left undecided, relative to max fmax
+BORDER_GAP = 1e-10
+#: what a failed kernel status means
+FAILURES = {
+    K.ZERO_FORCE: "a contact force is zero on the whole equilibrium set (the kink of ‖p‖)",
+    K.BAD_START: "start point not admissible",
+    K.SINGULAR: "singular Newton system",
+    K.LINE_SEARCH: "line search failed",
+    K.ITERATION_LIMIT: "iteration limit",
+}
+_NO_WARM = np.empty(0)
+
+
+class BarrierNewton(Solver):
+    """``barrier:newton``: the paper's procedure (module docstring).
+
+    Options
+    -------
+    kappa_rel : κ̄ / min fmin (1e-2);  m : the reduction factor κ ← κ/m (10);
+    max_reductions : how many reductions before ``undetermined`` (4);
+    max_iterations : Newton steps per minimization (200);  safety : the Δk factor (10).
+    """
+
+    formulation = "barrier"
+    backend = "newton"
+
+    def __init__(self, kappa_rel: float = KAPPA_REL, m: float = 10.0, max_reductions: int = 4,
+                 max_iterations: int = 200, safety: float = SAFETY, **options):
+        if not kappa_rel > 0.0:
+            raise ValueError(f"kappa_rel must be > 0, not {kappa_rel!r}")
+        if not m > 1.0:
+            raise ValueError(f"m must be > 1, not {m!r}")
+        if int(max_reductions) != max_reductions or max_reductions < 0:
+            raise ValueError(f"max_reductions must be an integer ≥ 0, not {max_reductions!r}")
+        if int(max_iterations) != max_iterations or max_iterations < 1:
+            raise ValueError(f"max_iterations must be an integer ≥ 1, not {max_iterations!r}")
+        if not safety >= 1.0:
+            raise ValueError(f"safety must be ≥ 1, not {safety!r}")
+        super().__init__(kappa_rel=float(kappa_rel), m=float(m),
+                         max_reductions=int(max_reductions),
+                         max_iterations=int(max_iterations), safety=float(safety), **options)
+        self.kappa_rel = float(kappa_rel)
+        self.m = float(m)
+        self.max_reductions = int(max_reductions)
+        self.max_iterations = int(max_iterations)
+        self.safety = float(safety)
+
+    @classmethod
+    def backend_version(cls, **options) -> str | None:
+        return f"gfobench {__version__} (numba {numba.__version__})"
+
+    def supports(self, grasp: Grasp) -> bool:
+        """Every contact model (answered without inspecting the grasp: the call is timed)."""
+        return True
+
+    # -- the fast path: one compiled call --------------------------------------------
+    def _solve(self, grasp: Grasp, settings: str, warm_start: np.ndarray | None,
+               time_limit: float | None) -> Result:
+        start = time.perf_counter()
+        eps = PROFILE_EPS[settings]
+        warm = _warm(grasp, warm_start)
+        code, t, V, steps, kappa, u = K.barrier_solve(
+            grasp.positions, grasp.normals, grasp.models, grasp.mu, grasp.fmin, grasp.fmax,
+            grasp.weights, grasp.torsion, grasp.reference_point, grasp.external_wrench,
+            self.kappa_rel, eps, self.max_iterations, warm,
+        )
+        if code == K.OPTIMAL:
+            return Result(self.id, grasp.name, "optimal", forces=t, objective=V,
+                          iterations=steps, solve_time_s=time.perf_counter() - start,
+                          info={"kappa": kappa, "reductions": 0, "proposition": 2,
+                                "warm_start": warm_start is not None})
+        if code == K.OUTSIDE_RANGE:
+            return self._outside_range(grasp, start, warm_start)
+        if code == K.NOT_IN_OMEGA:
+            return _Procedure(self, grasp, settings, time_limit, start).run(t, kappa, steps,
+                                                                         warm_start)
+        return Result(self.id, grasp.name, "failed", iterations=steps,
+                      solve_time_s=time.perf_counter() - start,
+                      info={"reason": FAILURES[code], "kappa": kappa,
+                            "warm_start": warm_start is not None})
+
+    def _outside_range(self, grasp: Grasp, start: float, warm_start) -> Result:
+        """w ∉ range(G): infeasible at once, with the λ = 0 certificate."""
+        return Result(self.id, grasp.name, "infeasible",
+                      certificate=common.range_certificate(grasp),
+                      solve_time_s=time.perf_counter() - start,
+                      info={"reason": "wrench outside range(G)",
+                            "warm_start": warm_start is not None})
+
+
+class _Procedure:
+    """The rest of §6's procedure once Proposition 2 failed at κ̄: the Proposition-3
+    box test, then κ ← κ/m (Python around the compiled kernels; the rare path)."""
+
+    def __init__(self, solver: BarrierNewton, grasp: Grasp, settings: str,
+                 time_limit: float | None, start: float):
+        self.solver, self.grasp, self.settings = solver, grasp, settings
+        self.start = start
+        self.deadline = None if time_limit is None else start + time_limit
+        self.eps = PROFILE_EPS[settings]
+        g = grasp
+        self.geo, self.GrT, self.wr, self.T, _, _ = K.prepare(
+            g.positions, g.normals, g.models, g.mu, g.fmin, g.fmax, g.weights, g.torsion,
+            g.reference_point, g.external_wrench,
+        )
+        r = self.GrT.shape[1]
+        self.A = np.linalg.qr(self.GrT, mode="complete")[0][:, r:]
+
+    def result(self, status: str, **fields) -> Result:
+        info = fields.pop("info")
+        return Result(self.solver.id, self.grasp.name, status,
+                      solve_time_s=time.perf_counter() - self.start, info=info, **fields)
+
+    def run(self, t: np.ndarray, kappa: float, steps: int, warm_start) -> Result:
+        s = self.solver
+        info = {"warm_start": warm_start is not None}
+        for reduction in range(s.max_reductions + 1):
+            info |= {"kappa": kappa, "reductions": reduction}
+            if reduction:
+                status, V, k, worst = K.minimize_from(t, kappa, self.eps, s.max_iterations,
+                                                      self.geo, self.GrT, self.wr)
+                steps += k
+                if status != K.CONVERGED:
+                    return self.result("failed", iterations=steps,
+                                       info=info | {"reason": FAILURES[status]})
+                if worst < -kappa:
+                    return self.result("optimal", forces=t, objective=V, iterations=steps,
+                                       info=info | {"proposition": 2})
+            if self.deadline is not None and time.perf_counter() > self.deadline:
+                return self.result("timeout", iterations=steps, info=info)
+            verdict = self.box_test(t, kappa)
+            steps += verdict.pop("steps")
+            kind = verdict.pop("verdict")
+            if kind == "optimal":
+                return self.result("optimal", forces=verdict.pop("forces"),
+                                   objective=verdict.pop("objective"), iterations=steps,
+                                   info=info | verdict | {"proposition": 2})
+            if kind == "infeasible":
+                return self.result("infeasible", certificate=verdict.pop("certificate"),
+                                   iterations=steps, info=info | verdict | {"proposition": 3})
+            info |= verdict
+            kappa /= s.m
+        return self.result("failed", iterations=steps, info=info | {"reason": "undetermined"})
+
+    def box_test(self, t: np.ndarray, kappa: float) -> dict:
+        """Proposition 3 at κ: the Δk grid, then the margin solve restricted to 𝒴.
+
+        Returns a dict with ``verdict`` (``optimal`` with forces/objective when a grid
+        point satisfies Proposition 2, ``infeasible`` with a certificate, or ``open``),
+        ``steps`` (Newton steps spent) and what was measured (``box_margin``, ``xi``…).
+        """
+        s = self.solver
+        A = self.A
+        y_hat = A.T @ t
+        slope = np.zeros(A.shape[1])
+        shift = np.zeros(A.shape[1])
+        t_xi = t.copy()
+        steps = 0
+        lowest = kappa
+        for j in range(GRID_STEPS + 1):
+            xi = kappa * s.m ** (-j / GRID_STEPS)
+            if j:
+                status, V, k, worst = K.minimize_from(t_xi, xi, self.eps, s.max_iterations,
+                                                      self.geo, self.GrT, self.wr)
+                steps += k
+                if status != K.CONVERGED:
+                    break
+                if worst < -xi:
+                    return {"verdict": "optimal", "steps": steps, "forces": t_xi,
+                            "objective": V, "xi": xi}
+            ok, dt = K.kappa_sensitivity(t_xi, xi, self.geo, self.GrT)
+            if not ok:
+                break
+            slope = np.maximum(slope, np.abs(A.T @ dt))
+            shift = np.maximum(shift, np.abs(A.T @ t_xi - y_hat))
+            lowest = xi
+        delta = s.safety * np.maximum(kappa * slope, shift)
+        margin = box_margin(self.grasp, A, y_hat, delta, self.settings)
+        threshold = max(1e-6, 10.0 * PROFILE_TOL[self.settings]) * float(np.max(self.grasp.fmax))
+        found = {"steps": steps, "box_margin": margin, "grid_lowest_xi": lowest,
+                 "box_halfwidth": float(np.max(delta, initial=0.0))}
+        if margin is not None and margin < -threshold:
+            return found | {"verdict": "infeasible", "certificate": self.certificate(t, kappa)}
+        return found | {"verdict": "open"}
+
+    def certificate(self, t: np.ndarray, kappa: float) -> Certificate | None:
+        """The certificate held by the V_κ minimizer t: λ_ij = ω_ij φ'_κ(σ_ij) and
+        u = −T Gr ∇V_κ(t), normalized to Σλ = 1 — attached when the lower bound it
+        carries by stationarity, Σ λ_ij σ_ij(t), is positive (else None: a claim only)."""
+        lam, gradient = K.penalty_duals(t, kappa, self.geo)
+        total = float(np.nansum(lam))
+        if not float(np.nansum(lam * K.sigmas(t, self.geo))) > 0.0:
+            return None
+        return Certificate(u=-(self.T @ (self.GrT.T @ gradient)) / total, lam=lam / total)
+
+
+def box_margin(grasp: Grasp, A: np.ndarray, y_hat: np.ndarray, delta: np.ndarray,
+               settings: str) -> float | None:
+    """max s s.t. σ_ij(t) + s ≤ 0, G t + w = 0, |Aᵀt − ŷ| ≤ Δk (componentwise): the
+    margin problem restricted to the box 𝒴 (Clarabel's own API).
+
+    Parameters
+    ----------
+    A : (m, h) orthonormal basis of ker G (y = Aᵀ t);  y_hat, delta : (h,) the box.
+
+    Returns
+    -------
+    s* [N], or None when Clarabel does not report ``Solved``.
+    """
+    import clarabel
+    import scipy.sparse as sp
+
+    from gfobench.problems.conic import conic_constraints
+
+    from . import profiles
+
+    data = conic_constraints(grasp, margin="shared")
+    n_var, m = data.n_var, data.n_t
+    h = A.shape[1]
+    box = sp.csc_matrix(np.vstack([np.hstack([A.T, np.zeros((h, n_var - m))]),
+                                   np.hstack([-A.T, np.zeros((h, n_var - m))])]))
+    A_all = sp.vstack([data.A, box]).tocsc()
+    b_all = np.concatenate([data.b, y_hat + delta, delta - y_hat])
+    cones = data.clarabel_cones() + ([clarabel.NonnegativeConeT(2 * h)] if h else [])
+    q = np.zeros(n_var)
+    q[m] = -1.0
+    options = clarabel.DefaultSettings()
+    options.verbose = False
+    for name, value in profiles.tolerances("clarabel", settings).items():
+        setattr(options, name, value)
+    solution = clarabel.DefaultSolver(sp.csc_matrix((n_var, n_var)), q, A_all, b_all, cones,
+                                      options).solve()
+    if str(solution.status) != "Solved":
+        return None
+    return float(solution.x[m])
+
+
+class BarrierNewtonPhase1(BarrierNewton):
+    """``barrier:newton-phase1``: phase-I margin maximization, then argmin V_0 (module
+    docstring). Options as :class:`BarrierNewton` (κ options unused)."""
+
+    backend = "newton-phase1"
+
+    def _solve(self, grasp: Grasp, settings: str, warm_start: np.ndarray | None,
+               time_limit: float | None) -> Result:
+        start = time.perf_counter()
+        eps = PROFILE_EPS[settings]
+        warm = _warm(grasp, warm_start)
+        g = grasp
+        geo, GrT, wr, T, residual, u = K.prepare(
+            g.positions, g.normals, g.models, g.mu, g.fmin, g.fmax, g.weights, g.torsion,
+            g.reference_point, g.external_wrench,
+        )
+        if residual > eq.RANGE_TOL:
+            return self._outside_range(grasp, start, warm_start)
+        info = {"warm_start": warm_start is not None}
+        t = None
+        if warm.size:
+            t = warm.copy()
+            K.project(t, GrT, wr, np.empty(GrT.shape[1]))
+            if not K.max_sigma(t, geo, K.make_scratch()) < 0.0:
+                t = None
+        steps = 0
+        if t is None:
+            t, zero = K.start_point(geo, GrT, wr)
+            if zero >= 0:
+                return Result(self.id, g.name, "infeasible", iterations=0,
+                              certificate=_zero_force_certificate(g, zero, t, GrT, T),
+                              solve_time_s=time.perf_counter() - start,
+                              info=info | {"reason": FAILURES[K.ZERO_FORCE]})
+            gap_tol = BORDER_GAP * float(np.max(g.fmax))
+            status, s, tau, steps, nu = K.phase1(t, geo, GrT, wr, self.max_iterations, gap_tol)
+            info |= {"phase1_margin": s, "phase1_gap": K.barrier_parameter(g.models) / tau}
+            if status == K.INFEASIBLE:
+                lam = K.phase1_duals(t, s, tau, geo)
+                total = float(np.nansum(lam))
+                certificate = Certificate(u=(T @ nu) / (tau * total), lam=lam / total)
+                return Result(self.id, g.name, "infeasible", certificate=certificate,
+                              iterations=steps, solve_time_s=time.perf_counter() - start,
+                              info=info)
+            if status != K.FEASIBLE:
+                reason = "borderline" if status == K.BORDERLINE else FAILURES[status]
+                return Result(self.id, g.name, "failed", iterations=steps,
+                              solve_time_s=time.perf_counter() - start,
+                              info=info | {"reason": reason})
+            if time_limit is not None and time.perf_counter() - start > time_limit:
+                return Result(self.id, g.name, "timeout", iterations=steps,
+                              solve_time_s=time.perf_counter() - start, info=info)
+        status, V, k, worst = K.minimize_from(t, 0.0, eps, self.max_iterations, geo, GrT, wr)
+        steps += k
+        if status != K.CONVERGED or not worst < 0.0:
+            return Result(self.id, g.name, "failed", iterations=steps,
+                          solve_time_s=time.perf_counter() - start,
+                          info=info | {"reason": FAILURES.get(status, "left the interior")})
+        return Result(self.id, g.name, "optimal", forces=t, objective=V, iterations=steps,
+                      solve_time_s=time.perf_counter() - start, info=info)
+
+
+def cost_in_y(grasp: Grasp, y: np.ndarray, kappa: float | None = None):
+    """V_κ in the internal-force coordinates y: t = t_p + A y, A an orthonormal basis of
+    ker G (dense; for analysis and tests — the solvers stay in t).
+
+    Parameters
+    ----------
+    y : (dim ker G,) internal-force coordinates [N];  kappa : κ [N] (default κ̄).
+
+    Returns
+    -------
+    (V, ∂V/∂y (h,), ∂²V/∂y² (h, h), t (len(t),), A (len(t), h)).
+    """
+    g = grasp
+    geo, GrT, wr, _, _, _ = K.prepare(g.positions, g.normals, g.models, g.mu, g.fmin, g.fmax,
+                                      g.weights, g.torsion, g.reference_point,
+                                      g.external_wrench)
+    kappa = KAPPA_REL * float(np.min(g.fmin)) if kappa is None else float(kappa)
+    r = GrT.shape[1]
+    A = np.linalg.qr(GrT, mode="complete")[0][:, r:]
+    t = -GrT @ wr + A @ np.asarray(y, dtype=float)
+    gradient = np.zeros(len(t))
+    blocks = np.zeros((g.n_contacts, 4, 4))
+    V = K.barrier_derivatives(t, kappa, geo, K.make_scratch(), gradient, blocks)
+    H = np.zeros((len(t), len(t)))
+    for i in range(g.n_contacts):
+        o, d = int(g.offsets[i]), int(g.offsets[i + 1] - g.offsets[i])
+        H[o:o + d, o:o + d] = blocks[i, :d, :d]
+    return V, A.T @ gradient, A.T @ H @ A, t, A
+
+
+def _zero_force_certificate(grasp: Grasp, i: int, t: np.ndarray, GrT: np.ndarray,
+                            T: np.ndarray) -> Certificate:
+    """Contact i's force is zero on the whole equilibrium set, so its normal force
+    f_iᵀt = n_i·p_i is constant there (f_i lies in the row space of G) and its
+    minimum-force constraint fmin − f_iᵀt > 0 holds everywhere: λ_i,min = 1, u = T Gr f_i
+    (Gᵀu = f_i), whose bound is fmin − f_iᵀt."""
+    f = np.zeros(len(t))
+    o = int(grasp.offsets[i])
+    f[o:o + 3] = grasp.normals[i]
+    lam = np.where(np.isnan(grasp.weights), np.nan, 0.0)
+    lam[i, 1] = 1.0
+    return Certificate(u=T @ (GrT.T @ f), lam=lam)
+
+
+def _warm(grasp: Grasp, warm_start: np.ndarray | None) -> np.ndarray:
+    """The warm start as the kernels take it: t (m,), or an empty array for none."""
+    if warm_start is None:
+        return _NO_WARM
+    warm = np.asarray(warm_start, dtype=float)
+    if warm.shape != (grasp.size,) or not np.all(np.isfinite(warm)):
+        raise ValueError(f"warm_start must be a finite t of shape ({grasp.size},), "
+                         f"not an array of shape {warm.shape}")
+    return warm

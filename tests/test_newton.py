@@ -1,0 +1,262 @@
+"""``barrier:newton`` and ``barrier:newton-phase1`` against the independent oracle
+(tests/oracle.py), on every built-in instance and random grasps, plus the paper's
+procedure's own paths (Propositions 2 and 3, κ reductions), options, warm starts, the
+pure-numpy path and the command line."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from functools import cache
+
+import numpy as np
+import oracle
+import pytest
+from hypothesis import event, given, settings
+from hypothesis import strategies as st
+
+from gfobench.problems import Contact, Grasp, instances
+from gfobench.problems.check import check
+from gfobench.problems.cost import phi_at
+from gfobench.solvers import get
+from gfobench.solvers.newton import cost_in_y
+
+SOLVERS = ("barrier:newton", "barrier:newton-phase1")
+#: relative agreement with the oracle (the issue's targets)
+V_TOL = 1e-9
+FORCE_TOL = {"default": 1e-6, "high": 1e-9}
+#: |s*| below this (relative to max fmax) is borderline: no verdict is required there
+BORDER = 1e-6
+
+
+@cache
+def builtin(name: str) -> tuple[Grasp, oracle.Optimum | None]:
+    grasp = instances.build(name)
+    return grasp, oracle.barrier_optimum(grasp)
+
+
+def force_error(t: np.ndarray, reference: np.ndarray) -> float:
+    """max |t − t*| / max |t*|."""
+    return float(np.max(np.abs(t - reference)) / np.max(np.abs(reference)))
+
+
+def assert_matches(grasp: Grasp, result, optimum: oracle.Optimum, profile: str) -> None:
+    assert result.status == "optimal", result.info
+    assert check(grasp, result.forces, tol=profile).passed
+    assert abs(result.objective - optimum.V) <= V_TOL * optimum.V
+    assert abs(check(grasp, result.forces).barrier_cost - optimum.V) <= V_TOL * optimum.V
+    assert force_error(result.forces, optimum.t) <= FORCE_TOL[profile]
+
+
+# -- built-in instances -------------------------------------------------------------------
+@pytest.mark.parametrize("profile", ["default", "high"])
+@pytest.mark.parametrize("solver_id", SOLVERS)
+@pytest.mark.parametrize("name", instances.builtin_names())
+def test_builtin_instances_match_the_oracle(name, solver_id, profile):
+    grasp, optimum = builtin(name)
+    assert optimum is not None, "every built-in instance is feasible"
+    assert_matches(grasp, get(solver_id).solve(grasp, profile), optimum, profile)
+
+
+@pytest.mark.parametrize("solver_id", SOLVERS)
+def test_twodisk_rest_is_a_pure_squeeze_of_7_3807_newtons(solver_id):
+    grasp = instances.build("twodisk-rest")
+    t = get(solver_id).solve(grasp).forces
+    p1, p2 = t[:3], t[3:]
+    squeeze = 0.5 * (grasp.normals[0] @ p1 + grasp.normals[1] @ p2)
+    assert round(squeeze, 4) == 7.3807
+    assert np.allclose(p1, squeeze * grasp.normals[0], atol=1e-9)
+    assert np.allclose(p2, squeeze * grasp.normals[1], atol=1e-9)
+
+
+@pytest.mark.parametrize("kappa", [1e-4, 1e-2, 1.0])
+def test_phi_is_twice_continuously_differentiable_at_minus_kappa(kappa):
+    h = 1e-7 * kappa
+    inner, outer = phi_at(-kappa - h, kappa), phi_at(-kappa + h, kappa)
+    at = phi_at(-kappa, kappa)
+    for k in range(3):
+        scale = abs(at[k])
+        assert abs(inner[k] - outer[k]) <= 1e-5 * scale
+    assert at[0] == pytest.approx(0.5 / kappa**2, rel=1e-12)
+    assert at[1] == pytest.approx(1.0 / kappa**3, rel=1e-12)
+    assert at[2] == pytest.approx(3.0 / kappa**4, rel=1e-12)
+
+
+@pytest.mark.parametrize("kappa", [1e-2, 2.0])
+def test_the_cost_in_internal_force_coordinates(kappa):
+    grasp = instances.build("fivefinger")
+    y = get("barrier:newton").solve(grasp).forces @ cost_in_y(grasp, np.zeros(9))[4]
+    y = y + np.linspace(-0.3, 0.3, len(y))
+    V, gy, Hy, t, A = cost_in_y(grasp, y, kappa)
+    assert np.allclose(grasp.G @ t + grasp.external_wrench, 0.0, atol=1e-12)
+    h = 1e-6
+    for k in range(len(y)):
+        e = np.zeros(len(y))
+        e[k] = h
+        up, down = cost_in_y(grasp, y + e, kappa), cost_in_y(grasp, y - e, kappa)
+        assert (up[0] - down[0]) / (2 * h) == pytest.approx(gy[k], rel=1e-6, abs=1e-9)
+        assert np.allclose((up[1] - down[1]) / (2 * h), Hy[:, k], rtol=1e-5, atol=1e-7)
+
+
+# -- random grasps --------------------------------------------------------------------------
+MODEL_LISTS = st.lists(st.sampled_from(["hard", "soft", "frictionless"]), min_size=1,
+                       max_size=5)
+
+
+def verdicts(grasp: Grasp, profile: str = "default") -> None:
+    """Every claim of both solvers against the oracle's margin and optimum."""
+    s_star = oracle.margin(grasp)
+    scale = float(np.max(grasp.fmax))
+    event("feasible" if s_star > BORDER * scale else
+          "infeasible" if s_star < -BORDER * scale else "borderline")
+    optimum = oracle.barrier_optimum(grasp) if s_star > BORDER * scale else None
+    for solver_id in SOLVERS:
+        result = get(solver_id).solve(grasp, profile)
+        report = check(grasp, result.forces, result.certificate)
+        assert result.status != "optimal" or s_star > 0.0, "optimal on an infeasible grasp"
+        assert result.status != "infeasible" or s_star <= 0.0, "infeasible on a feasible one"
+        assert report.certificate_verified in (None, True), "a certificate the checker rejects"
+        if optimum is not None and s_star > 1e-3 * scale:
+            assert_matches(grasp, result, optimum, profile)
+        if s_star < -BORDER * scale:
+            assert result.status == "infeasible" or solver_id == "barrier:newton"
+        if solver_id == "barrier:newton-phase1" and s_star < -BORDER * scale:
+            assert report.certificate_verified, "phase I must prove infeasibility"
+
+
+@settings(max_examples=300)
+@given(models=MODEL_LISTS, seed=st.integers(0, 2**31), load=st.floats(0.0, 15.0))
+def test_random_grasps_agree_with_the_oracle(models, seed, load):
+    verdicts(oracle.loaded_grasp(seed, models, load))
+
+
+@settings(max_examples=25)
+@given(models=MODEL_LISTS, seed=st.integers(0, 2**31), load=st.floats(0.0, 10.0))
+def test_random_grasps_at_the_high_profile(models, seed, load):
+    verdicts(oracle.loaded_grasp(seed, models, load), "high")
+
+
+# -- the procedure's paths ----------------------------------------------------------------------
+TWODISK = instances.build("twodisk-rest")
+#: vertical load at which the two-disk hand's feasible set shrinks to a point:
+#: each finger's friction cone meets its force ball (2 μ fmax / √(1 + μ²))
+LIMIT_LOAD = 2 * 0.8 * 10.0 / np.sqrt(1 + 0.8**2)
+
+
+def test_overloaded_twodisk_is_infeasible_by_proposition_3_with_a_verified_certificate():
+    grasp = TWODISK.with_wrench((0, 0, -20.0, 0, 0, 0), "overloaded")
+    result = get("barrier:newton").solve(grasp)
+    assert result.status == "infeasible"
+    assert result.info["proposition"] == 3 and result.info["box_margin"] < 0
+    assert check(grasp, None, result.certificate).certificate_verified
+
+
+def test_a_large_margin_takes_the_procedure_past_proposition_2():
+    optimum = builtin("twodisk-w1")[1]
+    grasp = instances.build("twodisk-w1")
+    result = get("barrier:newton", kappa_rel=2.0).solve(grasp)
+    assert result.info["proposition"] == 2 and result.info["xi"] < 2.0
+    assert_matches(grasp, result, optimum, "default")
+
+
+def test_the_limit_load_is_left_undecided():
+    grasp = TWODISK.with_wrench((0, 0, -LIMIT_LOAD, 0, 0, 0), "limit")
+    result = get("barrier:newton").solve(grasp)
+    assert result.status == "failed" and result.info["reason"] == "undetermined"
+    assert result.info["reductions"] == 4
+    assert get("barrier:newton-phase1").solve(grasp).status in ("failed", "optimal")
+
+
+@pytest.mark.parametrize("solver_id", SOLVERS)
+def test_wrench_outside_range_is_infeasible_at_once(solver_id):
+    grasp = TWODISK.with_wrench((0, 0, 0, 0.1, 0, 0), "torque about the contact line")
+    result = get(solver_id).solve(grasp)
+    assert result.status == "infeasible" and result.iterations is None
+    assert np.all(result.certificate.lam[np.isfinite(result.certificate.lam)] == 0)
+    assert check(grasp, None, result.certificate).certificate_verified
+
+
+@pytest.mark.parametrize("solver_id", SOLVERS)
+def test_a_trivial_kernel_is_an_ordinary_case(solver_id):
+    contact = Contact((0.0, 0.0, 0.0), (0.0, 0.0, 1.0), "hard", 0.5, 1.0, 10.0, (1, 1, 1))
+    grasp = Grasp.from_contacts("one finger", [contact], (0, 0, 0), (0.5, 0, -5.0, 0, 0, 0))
+    result = get(solver_id).solve(grasp)
+    assert result.status == "optimal"
+    assert np.allclose(result.forces, [-0.5, 0.0, 5.0], atol=1e-12)
+    assert result.objective == pytest.approx(oracle.barrier_optimum(grasp).V, rel=V_TOL)
+
+
+def test_options_and_warm_start_are_recorded():
+    rest = get("barrier:newton").solve(TWODISK)
+    grasp = instances.build("twodisk-w1")
+    solver = get("barrier:newton", m=4.0, max_reductions=2)
+    cold, warm = solver.solve(grasp), solver.solve(grasp, warm_start=rest)
+    assert cold.info["options"] == {"kappa_rel": 1e-2, "m": 4.0, "max_reductions": 2,
+                                    "max_iterations": 200, "safety": 10.0}
+    assert cold.info["settings"] == "default"
+    assert (cold.info["warm_start"], warm.info["warm_start"]) == (False, True)
+    assert force_error(warm.forces, cold.forces) <= 1e-12
+    bad = solver.solve(grasp, warm_start=np.ones(5))
+    assert bad.status == "failed" and "warm_start" in bad.info["message"]
+
+
+@pytest.mark.parametrize("options", [{"m": 1.0}, {"kappa_rel": 0.0}, {"max_reductions": -1},
+                                     {"max_iterations": 0}, {"safety": 0.5}])
+def test_bad_options_are_refused(options):
+    with pytest.raises(ValueError):
+        get("barrier:newton", **options)
+
+
+# -- the pure-numpy path ----------------------------------------------------------------------
+NUMPY_CASES = """
+import json, sys
+import numpy as np
+sys.path.insert(0, {tests!r})
+import oracle
+from gfobench.problems import instances
+from gfobench.solvers import get
+grasps = [instances.build(n) for n in ("twodisk-rest", "twodisk-soft", "nosecone")]
+grasps.append(oracle.loaded_grasp(3, ["soft", "frictionless", "hard"], 4.0))
+grasps.append(instances.build("twodisk-rest").with_wrench((0, 0, -20.0, 0, 0, 0)))
+out = []
+for solver_id in ("barrier:newton", "barrier:newton-phase1"):
+    for g in grasps:
+        r = get(solver_id).solve(g)
+        out.append([r.status, None if r.forces is None else r.forces.tolist(), r.iterations])
+print(json.dumps(out))
+"""
+
+
+def test_numba_and_numpy_paths_agree():
+    script = NUMPY_CASES.format(tests=os.path.dirname(__file__))
+    runs = {}
+    for jit in ("0", "1"):
+        env = dict(os.environ, NUMBA_DISABLE_JIT=jit)
+        done = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True,
+                              text=True, check=True)
+        runs[jit] = json.loads(done.stdout.strip().splitlines()[-1])
+    for compiled, plain in zip(runs["0"], runs["1"], strict=True):
+        assert compiled[0] == plain[0] and compiled[2] == plain[2]
+        if compiled[1] is not None:
+            assert force_error(np.array(plain[1]), np.array(compiled[1])) <= 1e-12
+
+
+# -- the command line -------------------------------------------------------------------------
+def test_solve_command_reports_the_oracle_optimum(tmp_path):
+    cli = pytest.importorskip("gfobench.benchmarks.cli")
+    from typer.testing import CliRunner
+
+    from gfobench.problems import save
+
+    grasp, optimum = builtin("twodisk-rest")
+    path = tmp_path / "twodisk-rest.json"
+    save(grasp, path)
+    run = CliRunner().invoke(cli.app, ["solve", str(path), "--solver", "barrier:newton",
+                                       "--json"])
+    assert run.exit_code == 0, run.output
+    record = json.loads(run.output.strip().splitlines()[-1])
+    assert record["status"] == "optimal" and record["solver"] == "barrier:newton"
+    assert record["barrier_cost"] == pytest.approx(optimum.V, rel=V_TOL)
+    assert np.allclose(np.ravel(record["forces"]), optimum.t, atol=1e-6)

@@ -1,0 +1,94 @@
+"""Tracking along the two-disk experiment's disturbance profiles (paper §5): the paper's
+law needs its clamp where the optimal cost moves, the corrected predictor keeps ∂V/∂y near
+zero there and follows the moving optimum."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from gfobench.problems import instances
+from gfobench.solvers.batch import solve_batch
+from gfobench.solvers.tracking import LAWS, Tracking, track
+
+TWODISK = instances.build("twodisk-rest")
+
+
+@pytest.fixture(scope="module")
+def w1_fine() -> dict[str, Tracking]:
+    """Both laws, and y frozen (the paper's law with ζ clamped to 0: t only carried along
+    with the wrench), along w1 at 1 ms."""
+    times, wrenches = instances.disturbance_profile("w1", 0.001)
+    runs = {law: track(TWODISK, times, wrenches, law=law) for law in LAWS}
+    runs["frozen"] = track(TWODISK, times, wrenches, law="paper", zeta_max=0.0)
+    return runs
+
+
+def test_the_contract(w1_fine):
+    times, wrenches = instances.disturbance_profile("w1", 0.001)
+    for law in LAWS:
+        run = w1_fine[law]
+        assert run.times.shape == (len(times),) and run.forces.shape == (len(times), 6)
+        assert run.update_time_s.shape == run.grad_norm.shape == (len(times),)
+        assert np.all(run.update_time_s > 0)
+    assert w1_fine["predictor"].zeta is None and w1_fine["paper"].zeta.shape == (len(times),)
+
+
+def test_the_paper_law_needs_its_clamp_on_w1(w1_fine):
+    zeta = w1_fine["paper"].zeta
+    times = w1_fine["paper"].times
+    assert np.all((zeta >= 0.0) & (zeta <= 2.0 / 0.001))
+    top = np.isclose(zeta, 2.0 / 0.001)
+    bottom = zeta == 0.0
+    assert top.any() and bottom.any()
+    # at the onset the cost rises (ζ → +∞), at the release it falls (ζ → −∞)
+    assert np.all((times[top] >= 15.0) & (times[top] <= 15.3))
+    assert np.all((times[bottom] >= 19.0) & (times[bottom] <= 19.3))
+
+
+def test_the_predictor_keeps_the_gradient_near_zero(w1_fine):
+    frozen = w1_fine["frozen"].grad_norm.max()
+    assert w1_fine["predictor"].grad_norm.max() <= 1e-3 * frozen
+    assert w1_fine["predictor"].grad_norm.max() <= 1e-2 * w1_fine["paper"].grad_norm.max()
+    clamped = w1_fine["paper"].zeta * 0.001 != 1.0
+    assert np.max(w1_fine["predictor"].grad_norm[clamped]) <= 1e-3 * frozen
+
+
+def test_the_predictor_follows_the_moving_optimum(w1_fine):
+    times, wrenches = instances.disturbance_profile("w1", 0.001)
+    samples = np.arange(14900, 19400, 50)
+    optima = solve_batch([TWODISK.with_wrench(wrenches[k]) for k in samples])
+    assert set(optima.status) == {"optimal"}
+    exact = np.array(optima.forces)
+    predictor = np.max(np.abs(w1_fine["predictor"].forces[samples] - exact))
+    paper = np.max(np.abs(w1_fine["paper"].forces[samples] - exact))
+    assert predictor <= 1e-4 and predictor <= 1e-2 * paper
+
+
+def test_the_paper_sample_time():
+    times, wrenches = instances.disturbance_profile("w2", 0.05)
+    run = track(TWODISK, times, wrenches)
+    settled = np.flatnonzero((times > 5.0) & (times < 8.0))
+    exact = solve_batch([TWODISK.with_wrench(wrenches[settled[0]])]).forces[0]
+    assert np.allclose(run.forces[settled], exact, atol=1e-9)
+
+
+def test_bad_input_is_refused():
+    times, wrenches = instances.disturbance_profile("rest", 0.05)
+    with pytest.raises(ValueError, match="law"):
+        track(TWODISK, times, wrenches, law="pid")
+    with pytest.raises(ValueError, match="outside range"):
+        track(TWODISK, times, np.tile([0, 0, 0, 0.1, 0, 0], (len(times), 1)))
+    with pytest.raises(ValueError, match="increase"):
+        track(TWODISK, times[::-1], wrenches)
+    with pytest.raises(ValueError, match="gain"):
+        track(TWODISK, times, wrenches, gain=0.0)
+
+
+def test_a_given_start_is_carried_onto_the_equilibrium_set():
+    times, wrenches = instances.disturbance_profile("rest", 0.05)
+    start = np.array([6.0, 0.1, 0.0, -6.0, 0.0, 0.2])
+    run = track(TWODISK, times[:3], wrenches[:3], start=start)
+    assert np.allclose(TWODISK.G @ run.forces[0], 0.0, atol=1e-12)
+    rest = solve_batch([TWODISK]).forces[0]
+    assert np.allclose(run.forces[-1], rest, atol=1e-6)
