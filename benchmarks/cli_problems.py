@@ -8,27 +8,16 @@ modules are imported inside the commands, so ``gfobench --help`` stays fast.
 
 from __future__ import annotations
 
-import inspect
 import json
 import os
-from typing import Annotated, NoReturn
+from typing import Annotated
 
 import typer
 
+from .cli_common import help_text, refuse
+
 #: family members listed by ``instances --family F``
 EXAMPLE_MEMBERS = 5
-
-
-def _help(doc: str) -> str:
-    """A docstring as help text: paragraphs kept, line breaks inside them removed."""
-    return "\n\n".join(" ".join(p.split()) for p in inspect.cleandoc(doc).split("\n\n"))
-
-
-def _refuse(faults: list[str]) -> NoReturn:
-    """Print one line per fault on stderr and exit with code 2."""
-    for line in faults:
-        typer.echo(" ".join(str(line).split()), err=True)
-    raise typer.Exit(2)
 
 
 def _key_error_text(error: KeyError) -> str:
@@ -42,9 +31,9 @@ def _build(name: str):
     try:
         return load_ratio.build(name)
     except KeyError as error:
-        _refuse([f"{name}: {_key_error_text(error)}"])
+        refuse([f"{name}: {_key_error_text(error)}"])
     except load_ratio.LoadRatioError as error:
-        _refuse([f"{name}: {error}"])
+        refuse([f"{name}: {error}"])
 
 
 def _grasp_from(source: str):
@@ -55,7 +44,7 @@ def _grasp_from(source: str):
         try:
             return io.load(source)
         except io.GraspFileError as error:
-            _refuse(error.faults)
+            refuse(error.faults)
     return _build(source)
 
 
@@ -97,7 +86,7 @@ def instances(
     header = ("NAME", "CONTACTS", "MODELS", "DESCRIPTION")
     if family is not None:
         if family not in families:
-            _refuse([f"{family}: unknown family (known: {', '.join(families)})"])
+            refuse([f"{family}: unknown family (known: {', '.join(families)})"])
         members = catalogue.family_members(family, EXAMPLE_MEMBERS)
         typer.echo(f"Family {family}: {' '.join(families[family].split())}")
         typer.echo("Example members:")
@@ -132,7 +121,7 @@ def export(
     try:
         io.save(grasp, output)
     except OSError as error:
-        _refuse([f"{output}: (file): cannot write ({error.strerror or error})"])
+        refuse([f"{output}: (file): cannot write ({error.strerror or error})"])
     typer.echo(f"wrote {output} ({grasp.name}, {grasp.n_contacts} contacts)")
 
 
@@ -155,7 +144,7 @@ def validate(
         else:
             typer.echo(f"{path}: ok")
     if faults:
-        _refuse(faults)
+        refuse(faults)
 
 
 def analyze(
@@ -189,8 +178,8 @@ def analyze(
 def register(app: typer.Typer) -> None:
     """Add ``instances`` (with ``export``), ``validate`` and ``analyze`` to ``app``."""
     instances_app = typer.Typer(invoke_without_command=True)
-    instances_app.callback(help=_help(instances.__doc__))(instances)
-    instances_app.command("export", help=_help(export.__doc__))(export)
+    instances_app.callback(help=help_text(instances.__doc__))(instances)
+    instances_app.command("export", help=help_text(export.__doc__))(export)
     app.add_typer(instances_app, name="instances")
-    app.command("validate", help=_help(validate.__doc__))(validate)
-    app.command("analyze", help=_help(analyze.__doc__))(analyze)
+    app.command("validate", help=help_text(validate.__doc__))(validate)
+    app.command("analyze", help=help_text(analyze.__doc__))(analyze)

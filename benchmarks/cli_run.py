@@ -15,18 +15,14 @@ import time
 from collections.abc import Callable
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import Annotated, NoReturn
+from typing import Annotated
 
 import typer
 
+from .cli_common import help_text, refuse
+
 #: the default parent folder of run folders
 RUNS = Path("results/runs")
-
-
-def _refuse(faults: list[str]) -> NoReturn:
-    for line in faults:
-        typer.echo(line, err=True)
-    raise typer.Exit(2)
 
 
 def _split(text: str | None) -> tuple[str, ...] | None:
@@ -162,20 +158,20 @@ def run(
     from .suites import SUITES
 
     if suite not in SUITES:
-        _refuse([f"--suite: {suite!r}: must be one of {', '.join(SUITES)}"])
+        refuse([f"--suite: {suite!r}: must be one of {', '.join(SUITES)}"])
     request = runner.Request(suite, _split(solvers), _split(instances), family,
                              _split(settings), repeats, time_limit)
     run_dir = out or RUNS / f"{suite}-{datetime.now().strftime('%Y%m%d-%H%M%S')}"
     meta = store.read_run_json(run_dir) if (run_dir / store.RUN_JSON).exists() else {}
     faults = _resume_faults(meta, request.options(), run_dir) if meta else []
     if faults:
-        _refuse(faults)
+        refuse(faults)
     run_id = meta.get("run_id", run_dir.name)
     try:
         executor = runner.parse_executor(jobs, dask)
         plan = runner.plan(SUITES[suite], request, run_id)
     except runner.PlanError as error:
-        _refuse(error.faults)
+        refuse(error.faults)
     run_dir.mkdir(parents=True, exist_ok=True)
     journal = store.Journal(run_dir / store.JOURNAL)
     finished = journal.records()
@@ -238,7 +234,7 @@ def check(
         current = store.load_run(run_dir).results
         reference = store.load_run(baseline).results
     except store.StoreError as error:
-        _refuse([str(error)])
+        refuse([str(error)])
     moved, new = regression.compare(current, reference, rtol, atol)
     if len(new):
         typer.echo(f"{len(new)} verdicts are new (not in the baseline): "
@@ -257,7 +253,6 @@ def check(
 
 def register(app: typer.Typer) -> None:
     """Add ``run`` and ``check`` to the command line."""
-    from .cli_problems import _help
 
-    app.command("run", help=_help(run.__doc__))(run)
-    app.command("check", help=_help(check.__doc__))(check)
+    app.command("run", help=help_text(run.__doc__))(run)
+    app.command("check", help=help_text(check.__doc__))(check)

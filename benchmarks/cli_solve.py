@@ -16,14 +16,15 @@ anything is solved.
 
 from __future__ import annotations
 
-import inspect
 import json
 import math
 import sys
 from pathlib import Path
-from typing import Annotated, NoReturn
+from typing import Annotated
 
 import typer
+
+from .cli_common import help_text, refuse
 
 #: the keys of one ``solve --json`` line, in order (DESIGN.md, "Command line")
 SOLVE_KEYS = (
@@ -33,18 +34,6 @@ SOLVE_KEYS = (
 )
 #: console width when the output is a pipe or a file
 PIPE_WIDTH = 160
-
-
-def _help(doc: str) -> str:
-    """A docstring as help text: paragraphs kept, line breaks inside them removed."""
-    return "\n\n".join(" ".join(p.split()) for p in inspect.cleandoc(doc).split("\n\n"))
-
-
-def _refuse(faults: list[str]) -> NoReturn:
-    """Print one line per fault on stderr and exit with code 2."""
-    for line in faults:
-        typer.echo(" ".join(str(line).split()), err=True)
-    raise typer.Exit(2)
 
 
 def _finite(value) -> float | None:
@@ -220,7 +209,7 @@ def solve(
                           f"{', '.join(sorted(instance.models))})")
         grasps.append((path, grasp))
     if faults:
-        _refuse(faults)
+        refuse(faults)
     records = []
     for path, grasp in grasps:
         result = instance.solve(grasp, settings, time_limit=time_limit)
@@ -236,5 +225,5 @@ def solve(
 
 def register(app: typer.Typer) -> None:
     """Add ``solvers`` and ``solve`` to ``app``."""
-    app.command("solvers", help=_help(solvers.__doc__))(solvers)
-    app.command("solve", help=_help(solve.__doc__))(solve)
+    app.command("solvers", help=help_text(solvers.__doc__))(solvers)
+    app.command("solve", help=help_text(solve.__doc__))(solve)
