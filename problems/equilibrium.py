@@ -16,6 +16,8 @@ from .contacts import COMPONENTS, FRICTIONLESS, SOFT
 RANK_TOL = 1e-9
 #: relative threshold of the scaled range residual for w ∈ range(G)
 RANGE_TOL = 1e-9
+#: the one-sided Jacobi SVD rotates a column pair while |cos∠| exceeds this
+JACOBI_TOL = 1e-15
 
 
 @njit
@@ -78,12 +80,102 @@ def wrench_scale(L):
 
 
 @njit
-def reduce_equilibrium(G, w, scale):
+def _one_sided_jacobi(X, V):
+    """Hestenes' one-sided Jacobi: rotate the q columns of X (p×q, in place) until they are
+    mutually orthogonal, accumulating the rotations in V (q×q, in place, from I), so that
+    X_in = X_out Vᵀ. Singular values come out to high relative accuracy (no Gram matrix
+    is formed)."""
+    p, q = X.shape
+    for _ in range(60):
+        rotated = False
+        for i in range(q - 1):
+            for j in range(i + 1, q):
+                alpha = 0.0
+                beta = 0.0
+                gamma = 0.0
+                for k in range(p):
+                    alpha += X[k, i] * X[k, i]
+                    beta += X[k, j] * X[k, j]
+                    gamma += X[k, i] * X[k, j]
+                if not abs(gamma) > JACOBI_TOL * np.sqrt(alpha * beta):
+                    continue
+                rotated = True
+                zeta = (beta - alpha) / (2.0 * gamma)
+                if zeta >= 0.0:
+                    tan = 1.0 / (zeta + np.sqrt(1.0 + zeta * zeta))
+                else:
+                    tan = -1.0 / (-zeta + np.sqrt(1.0 + zeta * zeta))
+                cos = 1.0 / np.sqrt(1.0 + tan * tan)
+                sin = cos * tan
+                for k in range(p):
+                    xi = X[k, i]
+                    xj = X[k, j]
+                    X[k, i] = cos * xi - sin * xj
+                    X[k, j] = sin * xi + cos * xj
+                for k in range(q):
+                    vi = V[k, i]
+                    vj = V[k, j]
+                    V[k, i] = cos * vi - sin * vj
+                    V[k, j] = sin * vi + cos * vj
+        if not rotated:
+            return
+
+
+@njit
+def _thin_svd(Gs):
+    """The thin SVD Gs = U diag(s) Vt of a 6×m matrix (k = min(6, m) values, descending),
+    by one-sided Jacobi on the taller of Gsᵀ and Gs. Columns of U and rows of Vt whose
+    singular value is zero are left unnormalized (zero); callers keep only those above
+    the rank threshold."""
+    m = Gs.shape[1]
+    tall = m >= 6
+    X = np.ascontiguousarray(Gs.T) if tall else Gs.copy()
+    q = X.shape[1]
+    W = np.eye(q)
+    _one_sided_jacobi(X, W)
+    p = X.shape[0]
+    norms = np.empty(q)
+    for k in range(q):
+        v = 0.0
+        for a in range(p):
+            v += X[a, k] * X[a, k]
+        norms[k] = np.sqrt(v)
+    # descending, ties in column order (explicit loops: the same order on both paths)
+    order = np.arange(q)
+    for c in range(1, q):
+        k = order[c]
+        b = c
+        while b > 0 and norms[order[b - 1]] < norms[k]:
+            order[b] = order[b - 1]
+            b -= 1
+        order[b] = k
+    s = np.empty(q)
+    left = np.zeros((p, q))
+    right = np.empty((q, q))
+    for c in range(q):
+        k = order[c]
+        s[c] = norms[k]
+        if s[c] > 0.0:
+            for a in range(p):
+                left[a, c] = X[a, k] / s[c]
+        for a in range(q):
+            right[a, c] = W[a, k]
+    if tall:
+        return right, s, left.T.copy()
+    return left, s, right.T.copy()
+
+
+@njit
+def reduce_equilibrium(G, w, scale, jacobi=False):
     """Row-reduce G t + w = 0 in the scaled metric.
 
     Parameters
     ----------
     G : (6, m) grasp matrix; w : (6,) external wrench [N, N·m]; scale : (6,) row scaling.
+    jacobi : factor the scaled G by the compiled one-sided Jacobi SVD (:func:`_thin_svd`,
+        no LAPACK call; what the compiled solvers use) instead of LAPACK's. Both give the
+        same rank, row space, t_p, residual and u_out (to rounding) and another orthonormal
+        basis Gr of the same row space (wr and T follow Gr).
 
     Returns
     -------
@@ -99,7 +191,10 @@ def reduce_equilibrium(G, w, scale):
     """
     Gs = G * scale.reshape((6, 1))
     ws = w * scale
-    U, s, Vt = np.linalg.svd(Gs, full_matrices=False)
+    if jacobi:
+        U, s, Vt = _thin_svd(Gs)
+    else:
+        U, s, Vt = np.linalg.svd(Gs, full_matrices=False)
     rank = 0
     for i in range(s.shape[0]):
         if s[i] > RANK_TOL * s[0]:

@@ -198,8 +198,13 @@ def barrier_derivatives(t, kappa, geo, scr, g, Hb):
     V = 0.0
     for i in range(models.shape[0]):
         J = contact_sigma(i, t, geo, S, D, H)
-        V += contact_cost_at(S, D, H, weights, i, J, COMPONENTS[models[i]], kappa, g,
-                             offsets[i], Hb)
+        if models[i] == HARD:
+            # the same kernel with the hard contact's fixed sizes (J = d = 3), which the
+            # compiler unrolls
+            V += contact_cost_at(S, D, H, weights, i, 3, 3, kappa, g, offsets[i], Hb)
+        else:
+            V += contact_cost_at(S, D, H, weights, i, J, COMPONENTS[models[i]], kappa, g,
+                                 offsets[i], Hb)
     return V
 
 
@@ -719,7 +724,7 @@ def barrier_core(positions, normals, models, mu, fmin, fmax, weights, torsion,
     """
     G = eq.grasp_matrix(positions, normals, models, reference_point)
     scale = eq.wrench_scale(eq.grasp_length(positions, reference_point))
-    rank, Gr, wr, t_p, residual, u, T = eq.reduce_equilibrium(G, wrench, scale)
+    rank, Gr, wr, t_p, residual, u, T = eq.reduce_equilibrium(G, wrench, scale, True)
     kappa = kappa_rel * np.min(fmin)
     if residual > eq.RANGE_TOL:
         u_out[:] = u
@@ -811,7 +816,7 @@ def prepare(positions, normals, models, mu, fmin, fmax, weights, torsion, refere
     """The reduced problem of a grasp: (geo, GrT, wr, T, residual, u_out)."""
     G = eq.grasp_matrix(positions, normals, models, reference_point)
     scale = eq.wrench_scale(eq.grasp_length(positions, reference_point))
-    rank, Gr, wr, t_p, residual, u, T = eq.reduce_equilibrium(G, wrench, scale)
+    rank, Gr, wr, t_p, residual, u, T = eq.reduce_equilibrium(G, wrench, scale, True)
     geo = contact_geometry(models, normals, mu, fmin, fmax, weights, torsion)
     return geo, np.ascontiguousarray(Gr.T), wr, T, residual, u
 

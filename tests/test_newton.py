@@ -209,6 +209,38 @@ def test_bad_options_are_refused(options):
         get("barrier:newton", **options)
 
 
+# -- the compiled SVD of the reduction ------------------------------------------------------
+def _reductions_agree(G, w, scale):
+    from gfobench.problems import equilibrium as eq
+
+    lapack = eq.reduce_equilibrium(G, w, scale)
+    jacobi = eq.reduce_equilibrium(G, w, scale, True)
+    rank, Gr, wr, t_p, residual, u, T = jacobi
+    assert rank == lapack[0]
+    assert np.allclose(Gr @ Gr.T, np.eye(rank), atol=1e-14)
+    # the same row space and equations (another orthonormal basis of it)
+    assert np.allclose(Gr.T @ Gr, lapack[1].T @ lapack[1], atol=1e-13)
+    assert np.allclose(Gr.T @ wr, lapack[1].T @ lapack[2], atol=1e-12 * (1 + np.abs(w).max()))
+    assert np.allclose(t_p, lapack[3], atol=1e-12 * (1 + np.abs(w).max()))
+    assert residual == pytest.approx(lapack[4], abs=1e-14)
+    assert np.allclose(u, lapack[5], atol=1e-12 * (1 + np.abs(w).max()))
+    assert np.allclose(T @ Gr, lapack[6] @ lapack[1], atol=1e-12)
+
+
+def test_jacobi_reduction_matches_lapack():
+    rng = np.random.default_rng(3)
+    for m in (1, 2, 4, 6, 7, 12, 24):
+        for deficient in (False, True):
+            G = rng.standard_normal((6, m))
+            if deficient and m > 2:
+                G[:, -1] = 0.3 * G[:, 0] + G[:, 1]
+                G[5] = 2.0 * G[4] - G[3]
+            _reductions_agree(G, rng.standard_normal(6), np.array([1, 1, 1, 2, 2, 2.0]))
+    for name in instances.builtin_names():
+        g = instances.build(name)
+        _reductions_agree(g.G, g.external_wrench, g.scale)
+
+
 # -- the pure-numpy path ----------------------------------------------------------------------
 NUMPY_CASES = """
 import json, sys
