@@ -120,16 +120,17 @@ def make_scratch():
 def make_work(n, m):
     """Work arrays of the Newton kernels for n contacts and len(t) = m.
 
-    Returns (g, g2, Hb, Hb2, d, t2, b, Sr, v1, v2, v3, v4, Y, y1, y2, e1, e2, v5, v6) —
-    gradients (m,), Hessian blocks (n, 4, 4), step and trial point (m,), the phase-I border
-    (m,), the Schur matrix (6, 6), four (6,) vectors, a (4, 6) and two (4,) block
-    scratches, two (m,) and two (6,) refinement scratches.
+    Returns (g, g2, Hb, Hb2, d, t2, b, Sr, v1, v2, v3, v4, Y, y1, y2, e1, e2, v5, v6,
+    zero, c) — gradients (m,), Hessian blocks (n, 4, 4), step and trial point (m,), the
+    phase-I border (m,), the Schur matrix (6, 6), four (6,) vectors, a (4, 6) and two (4,)
+    block scratches, two (m,) and two (6,) refinement scratches, a (6,) zero right-hand
+    side and a (6,) equality-residual scratch (so that a batch allocates none per grasp).
     """
     return (
         np.zeros(m), np.zeros(m), np.zeros((n, 4, 4)), np.zeros((n, 4, 4)), np.zeros(m),
         np.zeros(m), np.zeros(m), np.zeros((6, 6)), np.zeros(6), np.zeros(6), np.zeros(6),
         np.zeros(6), np.zeros((4, 6)), np.zeros(4), np.zeros(4), np.zeros(m), np.zeros(m),
-        np.zeros(6), np.zeros(6),
+        np.zeros(6), np.zeros(6), np.zeros(6), np.zeros(6),
     )
 
 
@@ -555,15 +556,15 @@ def lift_zero_forces(t, geo, GrT):
     p_i = 0 on the whole equilibrium set)."""
     models, offsets, normals, alpha, fmin, fmax, e, weights = geo
     m, r = GrT.shape
-    push = np.zeros(m)
-    coef = np.zeros(r)
     for i in range(models.shape[0]):
         o = offsets[i]
         if models[i] == FRICTIONLESS:
             continue
         if np.sqrt(t[o] ** 2 + t[o + 1] ** 2 + t[o + 2] ** 2) > 1e-12 * fmin[i]:
             continue
-        push[:] = 0.0
+        # the rare case: its arrays are allocated here, not on every solve
+        push = np.zeros(m)
+        coef = np.zeros(r)
         f = 0.5 * (fmin[i] + fmax[i])
         for a in range(3):
             push[o + a] = f * normals[i, a]
@@ -582,10 +583,10 @@ def lift_zero_forces(t, geo, GrT):
 
 
 @njit
-def nominal_squeeze(geo):
-    """t_nom: every contact pushing along its normal at (fmin + fmax)/2 [N]."""
+def nominal_squeeze(geo, t):
+    """t (m,) ← t_nom: every contact pushing along its normal at (fmin + fmax)/2 [N]."""
     models, offsets, normals, alpha, fmin, fmax, e, weights = geo
-    t = np.zeros(offsets[-1])
+    t[:] = 0.0
     for i in range(models.shape[0]):
         f = 0.5 * (fmin[i] + fmax[i])
         o = offsets[i]
@@ -594,7 +595,6 @@ def nominal_squeeze(geo):
         else:
             for a in range(3):
                 t[o + a] = f * normals[i, a]
-    return t
 
 
 # -- damped Newton on V_κ -----------------------------------------------------------------
@@ -618,9 +618,9 @@ def minimize(t, kappa, eps, max_iter, geo, GrT, wr, scr, work):
     ITERATION_LIMIT; V = V_κ(t).
     """
     g, g2, Hb, Hb2, d, t2, nob = work[0], work[1], work[2], work[3], work[4], work[5], work[6]
+    zero, c = work[19], work[20]
     nob[:] = 0.0
-    zero = np.zeros(GrT.shape[1])
-    c = np.empty(GrT.shape[1])
+    zero[:] = 0.0
     m = t.shape[0]
     V = barrier_derivatives(t, kappa, geo, scr, g, Hb)
     if not np.isfinite(V):
@@ -732,15 +732,15 @@ def barrier_core(positions, normals, models, mu, fmin, fmax, weights, torsion,
     geo = contact_geometry(models, normals, mu, fmin, fmax, weights, torsion)
     GrT = np.ascontiguousarray(Gr.T)
     t = t_out
-    c = np.empty(GrT.shape[1])
+    c = work[20]
     if warm.shape[0] == t.shape[0]:
         t[:] = warm
         project(t, GrT, wr, c)
         if not np.isfinite(barrier_value(t, kappa, geo, scr)):
-            t[:] = nominal_squeeze(geo)
+            nominal_squeeze(geo, t)
             project(t, GrT, wr, c)
     else:
-        t[:] = nominal_squeeze(geo)
+        nominal_squeeze(geo, t)
         project(t, GrT, wr, c)
     if lift_zero_forces(t, geo, GrT) >= 0:
         return ZERO_FORCE, np.nan, 0, kappa
@@ -825,7 +825,8 @@ def prepare(positions, normals, models, mu, fmin, fmax, weights, torsion, refere
 def start_point(geo, GrT, wr):
     """The projected nominal squeeze t_nom − Grᵀ(Gr t_nom + wr), lifted off p_i = 0
     (:func:`lift_zero_forces`). Returns (t, the contact forced to p_i = 0 or −1)."""
-    t = nominal_squeeze(geo)
+    t = np.empty(geo[1][-1])
+    nominal_squeeze(geo, t)
     project(t, GrT, wr, np.empty(GrT.shape[1]))
     return t, lift_zero_forces(t, geo, GrT)
 

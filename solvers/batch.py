@@ -56,24 +56,28 @@ def solve_batch(grasps: Sequence[Grasp], settings: str = "default", **options) -
     ``options`` are :class:`gfobench.solvers.newton.BarrierNewton`'s (κ_rel, m, …).
     Grasps may mix contact-model sequences; each sequence is one compiled batch.
     """
-    N = len(grasps)
-    status = np.empty(N, dtype="<U10")
-    forces: list[np.ndarray | None] = [None] * N
-    objective = np.full(N, np.nan)
-    iterations = np.zeros(N, dtype=np.int64)
     groups: dict[bytes, list[int]] = {}
     for k, grasp in enumerate(grasps):
         groups.setdefault(grasp.models.tobytes(), []).append(k)
+    parts = []
     for members in groups.values():
         chosen = [grasps[k] for k in members]
         arrays = {name: _stack([getattr(g, name) for g in chosen]) for name, _ in FIELDS}
-        part = solve_arrays(chosen[0].models, settings=settings, names=[g.name for g in chosen],
-                            **arrays, **options)
-        for row, k in enumerate(members):
-            status[k] = part.status[row]
-            forces[k] = part.forces[row]
-            objective[k] = part.objective[row]
-            iterations[k] = part.iterations[row]
+        parts.append(solve_arrays(chosen[0].models, settings=settings,
+                                  names=[g.name for g in chosen], **arrays, **options))
+    if len(parts) == 1:
+        return parts[0]
+    N = len(grasps)
+    status = np.empty(N, dtype="<U10")
+    forces: list[np.ndarray | None] = [None] * N
+    objective = np.empty(N)
+    iterations = np.empty(N, dtype=np.int64)
+    for members, part in zip(groups.values(), parts, strict=True):
+        status[members] = part.status
+        objective[members] = part.objective
+        iterations[members] = part.iterations
+        for k, t in zip(members, part.forces, strict=True):
+            forces[k] = t
     return BatchResult(status=status, forces=forces, objective=objective,
                        iterations=iterations)
 
@@ -98,11 +102,12 @@ def solve_arrays(models, positions, normals, mu, fmin, fmax, weights, torsion, r
                                              torsion, reference_point, external_wrench)]
     codes, t, V, steps = K.barrier_batch(arrays[0], arrays[1], models, *arrays[2:],
                                          solver.kappa_rel, eps, solver.max_iterations)
-    N = len(codes)
-    status = np.where(codes == K.OPTIMAL, "optimal", "infeasible").astype("<U10")
-    forces: list[np.ndarray | None] = [t[k] if codes[k] == K.OPTIMAL else None for k in range(N)]
-    objective = np.where(codes == K.OPTIMAL, V, np.nan)
-    iterations = steps.copy()
+    optimal = codes == K.OPTIMAL
+    status = np.where(optimal, "optimal", "infeasible").astype("<U10")
+    forces: list[np.ndarray | None] = [row if ok else None
+                                       for row, ok in zip(t, optimal.tolist(), strict=True)]
+    objective = np.where(optimal, V, np.nan)
+    iterations = steps
     for k in np.flatnonzero((codes != K.OPTIMAL) & (codes != K.OUTSIDE_RANGE)):
         grasp = Grasp(name=names[k] if names is not None else f"batch-{k}", positions=arrays[0][k],
                       normals=arrays[1][k], models=models, mu=arrays[2][k], fmin=arrays[3][k],
