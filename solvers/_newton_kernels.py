@@ -98,6 +98,9 @@ EXPAND = 0.1
 EXPANSIONS = 12
 #: a full step may raise V by this much (relative) — the rounding of V itself
 ROUNDING = 1e-12
+#: the multiples β = 2^(k/2), k = 0 … 3, of the nominal squeeze tried for the start
+#: (:func:`squeeze_start`)
+SQUEEZES = (1.0, 2.0 ** 0.5, 2.0, 2.0 ** 1.5)
 #: phase I: centring ends at λ² ≤ CENTRED (λ² of the dimensionless log barrier)
 CENTRED = 1e-14
 #: phase I: below λ² ≤ PHASE1_NEAR a full step in the domain is taken without Armijo
@@ -597,6 +600,38 @@ def nominal_squeeze(geo, t):
                 t[o + a] = f * normals[i, a]
 
 
+@njit
+def squeeze_start(geo, GrT, wr, t, q, t0, scr):
+    """t (m,) ← the projected multiple of the nominal squeeze with the least max σ.
+
+    P(β t_nom) = β q + t0, with q = t_nom − Grᵀ Gr t_nom the part of t_nom in ker G and
+    t0 = −Grᵀ wr, is evaluated for β ∈ SQUEEZES (O(m r) once, O(m) per β) and the
+    first β of least max σ is kept: a squeeze against a load deeper inside the cones and
+    limits than t_nom's projection saves Newton steps. q, t0 (m,) are scratch.
+    """
+    m, r = GrT.shape
+    nominal_squeeze(geo, q)
+    t0[:] = 0.0
+    for k in range(r):
+        v = 0.0
+        for a in range(m):
+            v += GrT[a, k] * q[a]
+        for a in range(m):
+            q[a] -= GrT[a, k] * v
+            t0[a] -= GrT[a, k] * wr[k]
+    best = np.inf
+    best_beta = SQUEEZES[0]
+    for beta in SQUEEZES:
+        for a in range(m):
+            t[a] = beta * q[a] + t0[a]
+        worst = max_sigma(t, geo, scr)
+        if worst < best:
+            best = worst
+            best_beta = beta
+    for a in range(m):
+        t[a] = best_beta * q[a] + t0[a]
+
+
 # -- damped Newton on V_κ -----------------------------------------------------------------
 @njit
 def minimize(t, kappa, eps, max_iter, geo, GrT, wr, scr, work):
@@ -704,8 +739,9 @@ def barrier_core(positions, normals, models, mu, fmin, fmax, weights, torsion,
                  reference_point, wrench, kappa_rel, eps, max_iter, warm, t_out, u_out,
                  scr, work):
     """G, its reduction, the test w ∈ range(G), the start, Newton on V_κ̄ and the
-    Proposition 2 test — one grasp, no Python in between. The start is the warm start or
-    the nominal squeeze, projected onto the equilibrium set and lifted off p_i = 0; when
+    Proposition 2 test — one grasp, no Python in between. The start is the warm start
+    projected onto the equilibrium set, or else the best projected multiple of the nominal
+    squeeze (:func:`squeeze_start`), lifted off p_i = 0; when
     it lies outside Ω^κ̄, a loose minimization of V_K (K = min fmin) comes first (its
     steps are counted).
 
@@ -737,11 +773,9 @@ def barrier_core(positions, normals, models, mu, fmin, fmax, weights, torsion,
         t[:] = warm
         project(t, GrT, wr, c)
         if not np.isfinite(barrier_value(t, kappa, geo, scr)):
-            nominal_squeeze(geo, t)
-            project(t, GrT, wr, c)
+            squeeze_start(geo, GrT, wr, t, work[4], work[5], scr)
     else:
-        nominal_squeeze(geo, t)
-        project(t, GrT, wr, c)
+        squeeze_start(geo, GrT, wr, t, work[4], work[5], scr)
     if lift_zero_forces(t, geo, GrT) >= 0:
         return ZERO_FORCE, np.nan, 0, kappa
     early = 0
@@ -823,11 +857,11 @@ def prepare(positions, normals, models, mu, fmin, fmax, weights, torsion, refere
 
 @njit
 def start_point(geo, GrT, wr):
-    """The projected nominal squeeze t_nom − Grᵀ(Gr t_nom + wr), lifted off p_i = 0
+    """The projected nominal squeeze of :func:`squeeze_start`, lifted off p_i = 0
     (:func:`lift_zero_forces`). Returns (t, the contact forced to p_i = 0 or −1)."""
-    t = np.empty(geo[1][-1])
-    nominal_squeeze(geo, t)
-    project(t, GrT, wr, np.empty(GrT.shape[1]))
+    m = geo[1][-1]
+    t = np.empty(m)
+    squeeze_start(geo, GrT, wr, t, np.empty(m), np.empty(m), make_scratch())
     return t, lift_zero_forces(t, geo, GrT)
 
 

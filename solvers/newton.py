@@ -8,8 +8,9 @@ is ``infeasible`` at once, with the certificate ``(u_out, λ = 0)``.
 
 ``barrier:newton`` — the procedure of §6 (Problem 1), with DESIGN.md's errata 4 and 5:
 
-1. κ̄ = κ_rel · min fmin (κ_rel = 1e-2); minimize V_κ̄ from the projected nominal squeeze
-   (every contact pushing along n at (fmin + fmax)/2) or the warm start. A start outside
+1. κ̄ = κ_rel · min fmin (κ_rel = 1e-2); minimize V_κ̄ from the warm start or the best projected
+   multiple β·t_nom, β ∈ {1, √2, 2, 2√2}, of the nominal squeeze t_nom (every contact
+   pushing along n at (fmin + fmax)/2): the one with the least max σ. A start outside
    Ω^κ̄ would meet the stiff quadratic pieces of V_κ̄ (curvature 3/κ̄⁴): a loose
    minimization of V_K with K = min fmin comes first (the minimizer of V_κ̄ is unchanged;
    it halves the Newton steps on loaded grasps).
