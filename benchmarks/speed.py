@@ -42,16 +42,6 @@ from gfobench.solvers.tracking import track
 SIZES = (2, 4, 8, 16, 32, 64, 128, 256)
 
 
-def median_time(run, repeats: int) -> float:
-    """Median of ``repeats`` wall times of ``run()`` [s]."""
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        run()
-        times.append(time.perf_counter() - start)
-    return float(np.median(times))
-
-
 def newton_time(build, repeats: int) -> tuple[float, int]:
     """Median wall time [s] of ``barrier:newton``'s whole ``solve`` on a fresh Grasp from
     ``build()`` each time, and its iterations."""
