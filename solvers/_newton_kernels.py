@@ -23,9 +23,13 @@ The Newton step
 The Hessian of V in t is block diagonal (one d×d block per contact, d ≤ 4), so the
 equality-constrained step ``[H Grᵀ; Gr 0][Δt; ν] = [−g; −c]`` is solved by eliminating
 through the r×r (r ≤ 6) Schur complement ``S = Gr H⁻¹ Grᵀ``: one Cholesky factor per block,
-one of S, O(m r²) per step — never a dense null-space Hessian. The phase-I step has one
-more variable, the margin s, that couples every block: it is eliminated as a border of
-the Schur system (one extra row and column).
+one of S, O(m r²) per step (:func:`kkt_step`) — never a dense null-space Hessian of a large
+ker G. Where ker G is no larger than the row space (dim ker G = m − r ≤ r, so m ≤ 12: the
+two-disk hand has m − r = 1) the barrier Newton steps instead through the (m − r)×(m − r)
+reduced Hessian AᵀHA in an orthonormal basis A of ker G (:func:`null_space_step`), which
+costs less, needs no block factors and lies in ker G by construction. The phase-I step has
+one more variable, the margin s, that couples every block: it is eliminated as a border
+of the Schur system (one extra row and column).
 """
 
 import numpy as np
@@ -124,16 +128,19 @@ def make_work(n, m):
     """Work arrays of the Newton kernels for n contacts and len(t) = m.
 
     Returns (g, g2, Hb, Hb2, d, t2, b, Sr, v1, v2, v3, v4, Y, y1, y2, e1, e2, v5, v6,
-    zero, c) — gradients (m,), Hessian blocks (n, 4, 4), step and trial point (m,), the
+    zero, c, A) — gradients (m,), Hessian blocks (n, 4, 4), step and trial point (m,), the
     phase-I border (m,), the Schur matrix (6, 6), four (6,) vectors, a (4, 6) and two (4,)
     block scratches, two (m,) and two (6,) refinement scratches, a (6,) zero right-hand
-    side and a (6,) equality-residual scratch (so that a batch allocates none per grasp).
+    side, a (6,) equality-residual scratch and the basis of ker G of the null-space step,
+    (m, 6) when m ≤ 12 (:func:`null_basis`), else (m, 0) — so that a batch allocates none
+    per grasp.
     """
     return (
         np.zeros(m), np.zeros(m), np.zeros((n, 4, 4)), np.zeros((n, 4, 4)), np.zeros(m),
         np.zeros(m), np.zeros(m), np.zeros((6, 6)), np.zeros(6), np.zeros(6), np.zeros(6),
         np.zeros(6), np.zeros((4, 6)), np.zeros(4), np.zeros(4), np.zeros(m), np.zeros(m),
         np.zeros(6), np.zeros(6), np.zeros(6), np.zeros(6),
+        np.zeros((m, 6 if m <= 12 else 0)),
     )
 
 
@@ -528,6 +535,102 @@ def kkt_step(g, c, Hb, GrT, geo, work, b, gs, hss):
 
 
 @njit
+def null_basis(GrT, A):
+    """A[:, :m − r] ← an orthonormal basis of ker G (the complement in R^m of GrT's
+    orthonormal columns) when m − r ≤ r, and return m − r; else return −1 (A untouched).
+
+    Greedy Gram–Schmidt of the unit vectors e_j: each column comes from the e_j with the
+    largest part left outside the columns so far (its squared norm is at least 1/m, so
+    two passes of orthogonalization keep it orthonormal to rounding)."""
+    m, r = GrT.shape
+    dk = m - r
+    if dk > r or dk > A.shape[1]:
+        return -1
+    for k in range(dk):
+        best = -1.0
+        j = 0
+        for a in range(m):
+            left = 1.0
+            for q in range(r):
+                left -= GrT[a, q] * GrT[a, q]
+            for q in range(k):
+                left -= A[a, q] * A[a, q]
+            if left > best:
+                best = left
+                j = a
+        for a in range(m):
+            A[a, k] = 0.0
+        A[j, k] = 1.0
+        for _ in range(2):
+            for q in range(r):
+                v = 0.0
+                for a in range(m):
+                    v += GrT[a, q] * A[a, k]
+                for a in range(m):
+                    A[a, k] -= v * GrT[a, q]
+            for q in range(k):
+                v = 0.0
+                for a in range(m):
+                    v += A[a, q] * A[a, k]
+                for a in range(m):
+                    A[a, k] -= v * A[a, q]
+        norm = 0.0
+        for a in range(m):
+            norm += A[a, k] * A[a, k]
+        norm = np.sqrt(norm)
+        for a in range(m):
+            A[a, k] /= norm
+    return dk
+
+
+@njit
+def null_space_step(g, Hb, A, dk, geo, work):
+    """The Newton step Δt = −A (Aᵀ H A)⁻¹ Aᵀ g on {G t + w = 0} through the dk×dk reduced
+    Hessian in the basis A (m, dk) of ker G (:func:`null_basis`, dk ≤ r ≤ 6): O(m dk²),
+    no larger than the Schur complement's O(m r²) and without its ill-conditioning (the
+    step lies in ker G by construction), so no refinement is needed. Δt goes into
+    ``work``'s d; Hb is read, not overwritten.
+
+    Returns (ok, λ²): ok False when the reduced Hessian's factor fails; λ² = −gᵀΔt."""
+    models, offsets = geo[0], geo[1]
+    d_out, R, y, Y = work[4], work[7], work[8], work[12]
+    m = g.shape[0]
+    for k in range(dk):
+        y[k] = 0.0
+        for q in range(dk):
+            R[k, q] = 0.0
+    for i in range(models.shape[0]):
+        di = COMPONENTS[models[i]]
+        o = offsets[i]
+        for a in range(di):
+            for k in range(dk):
+                v = 0.0
+                for b in range(di):
+                    v += Hb[i, a, b] * A[o + b, k]
+                Y[a, k] = v
+        for k in range(dk):
+            v = 0.0
+            for a in range(di):
+                v -= A[o + a, k] * g[o + a]
+            y[k] += v
+            for q in range(k + 1):
+                v = 0.0
+                for a in range(di):
+                    v += A[o + a, k] * Y[a, q]
+                R[k, q] += v
+    ok = _schur_cholesky(R, dk)
+    _schur_solve(R, dk, y)
+    lam2 = 0.0
+    for a in range(m):
+        v = 0.0
+        for k in range(dk):
+            v += A[a, k] * y[k]
+        d_out[a] = v
+        lam2 -= g[a] * v
+    return ok, lam2
+
+
+@njit
 def equality_residual(t, GrT, wr, out):
     """out (r,) ← Gr t + wr."""
     m, r = GrT.shape
@@ -645,7 +748,8 @@ def minimize(t, kappa, eps, max_iter, geo, GrT, wr, scr, work):
     Below λ² ≤ NEAR·V full steps are taken without a line search; a decrement that stops
     shrinking there, a full step that makes V worse beyond rounding there, or a negative
     decrement (no descent direction left) is the rounding floor. A step is accepted only
-    when it lowers V.
+    when it lowers V. The step is :func:`null_space_step` when dim ker G ≤ rank G (small
+    grasps such as the two-disk hand, m ≤ 12), else the Schur-complement :func:`kkt_step`.
 
     Returns
     -------
@@ -653,16 +757,20 @@ def minimize(t, kappa, eps, max_iter, geo, GrT, wr, scr, work):
     ITERATION_LIMIT; V = V_κ(t).
     """
     g, g2, Hb, Hb2, d, t2, nob = work[0], work[1], work[2], work[3], work[4], work[5], work[6]
-    zero, c = work[19], work[20]
+    zero, c, A = work[19], work[20], work[21]
     nob[:] = 0.0
     zero[:] = 0.0
     m = t.shape[0]
+    dk = null_basis(GrT, A)
     V = barrier_derivatives(t, kappa, geo, scr, g, Hb)
     if not np.isfinite(V):
         return BAD_START, V, 0
     lam2_prev = np.inf
     for step in range(max_iter):
-        ok, lam2, _ = kkt_step(g, zero, Hb, GrT, geo, work, nob, 0.0, 1.0)
+        if dk >= 0:
+            ok, lam2 = null_space_step(g, Hb, A, dk, geo, work)
+        else:
+            ok, lam2, _ = kkt_step(g, zero, Hb, GrT, geo, work, nob, 0.0, 1.0)
         if not ok:
             return SINGULAR, V, step
         if lam2 < 0.0:

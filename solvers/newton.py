@@ -3,7 +3,8 @@
 Both minimize the paper's cost V_κ (eq. 14, :mod:`gfobench.problems.cost`) over the
 equilibrium set {t : G t + w = 0} by damped Newton with an Armijo line search, in t, with
 the structured step of :mod:`gfobench.solvers._newton_kernels` (block-diagonal Hessian,
-an r×r Schur complement of the row-reduced G, O(n) per step). A wrench outside range(G)
+an r×r Schur complement of the row-reduced G, or for small grasps with dim ker G ≤ r the
+reduced Hessian in a basis of ker G; O(n) per step). A wrench outside range(G)
 is ``infeasible`` at once, with the certificate ``(u_out, λ = 0)``.
 
 ``barrier:newton`` — the procedure of §6 (Problem 1), with DESIGN.md's errata 4 and 5:

@@ -11,15 +11,18 @@ import subprocess
 import sys
 from functools import cache
 
+import model_helpers
 import numpy as np
 import oracle
 import pytest
-from hypothesis import event, given, settings
+from hypothesis import assume, event, given, settings
 from hypothesis import strategies as st
 
+from gfobench.benchmarks import load_ratio
 from gfobench.problems import Contact, Grasp, instances
 from gfobench.problems.check import check
 from gfobench.problems.cost import phi_at
+from gfobench.solvers import _newton_kernels as K
 from gfobench.solvers import get
 from gfobench.solvers.newton import cost_in_y
 
@@ -292,3 +295,60 @@ def test_solve_command_reports_the_oracle_optimum(tmp_path):
     assert record["status"] == "optimal" and record["solver"] == "barrier:newton"
     assert record["barrier_cost"] == pytest.approx(optimum.V, rel=V_TOL)
     assert np.allclose(np.ravel(record["forces"]), optimum.t, atol=1e-6)
+
+
+# -- the two Newton steps ---------------------------------------------------------------------
+@settings(max_examples=100)
+@given(grasp=model_helpers.grasps(max_contacts=4), kappa_rel=st.sampled_from([1e-2, 1.0]))
+def test_the_null_space_step_is_the_schur_step(grasp, kappa_rel):
+    """Where dim ker G ≤ rank G, minimize steps through the reduced Hessian in a basis A of
+    ker G: A is orthonormal and in ker G, its step solves the reduced Newton system to
+    rounding, and step and decrement are the Schur step's where H is well conditioned
+    (an active quadratic piece of V_κ̄ at the start, curvature 3/κ̄⁴, leaves the Schur
+    step refined only to about 1e-5)."""
+    geo, GrT, wr, _, _, _ = K.prepare(grasp.positions, grasp.normals, grasp.models, grasp.mu,
+                                      grasp.fmin, grasp.fmax, grasp.weights, grasp.torsion,
+                                      grasp.reference_point, grasp.external_wrench)
+    m, r = GrT.shape
+    work = K.make_work(grasp.n_contacts, m)
+    A = work[21]
+    dk = K.null_basis(GrT, A)
+    assume(dk >= 0)
+    event(f"dim ker G = {dk}")
+    assert dk == m - r
+    assert np.allclose(A[:, :dk].T @ A[:, :dk], np.eye(dk), rtol=0, atol=1e-14)
+    assert np.allclose(GrT.T @ A[:, :dk], 0.0, rtol=0, atol=1e-14)
+    t, zero_force = K.start_point(geo, GrT, wr)
+    assume(zero_force < 0)
+    g, Hb = work[0], work[2]
+    K.barrier_derivatives(t, kappa_rel * grasp.fmin.min(), geo, K.make_scratch(), g, Hb)
+    ok, lam2 = K.null_space_step(g, Hb, A, dk, geo, work)
+    step = work[4].copy()
+    assert ok
+    if dk == 0:  # no internal forces: t is the only equilibrium, the step is zero
+        assert lam2 == 0.0 and not step.any()
+        return
+    basis = A[:, :dk]
+    H = np.zeros((m, m))
+    for i, (start, stop) in enumerate(zip(grasp.offsets[:-1], grasp.offsets[1:], strict=True)):
+        H[start:stop, start:stop] = Hb[i, :stop - start, :stop - start]
+    reduced = basis.T @ H @ basis
+    dy = basis.T @ step
+    assert np.allclose(basis @ dy, step, rtol=0, atol=1e-14 * np.abs(step).max())
+    scale = np.abs(reduced).max() * np.abs(dy).max() + np.abs(basis.T @ g).max()
+    assert np.abs(reduced @ dy + basis.T @ g).max() <= 1e-12 * scale
+    assert lam2 == pytest.approx(-g @ step, rel=1e-14)
+    ok, lam2_schur, _ = K.kkt_step(g, np.zeros(r), Hb.copy(), GrT, geo, work, np.zeros(m),
+                                   0.0, 1.0)
+    assert ok
+    if kappa_rel == 1.0:  # no stiff quadratic piece: the Schur step is accurate too
+        assert np.allclose(step, work[4], rtol=0, atol=1e-8 * np.abs(work[4]).max())
+        assert lam2 == pytest.approx(lam2_schur, rel=1e-8, abs=1e-300)
+
+
+def test_large_grasps_keep_the_schur_step():
+    """dim ker G > rank G (m > 12): no null-space basis is formed."""
+    grasp = load_ratio.build("sphere-n8-s0-lr0.5")
+    work = K.make_work(grasp.n_contacts, grasp.size)
+    GrT = np.ascontiguousarray(grasp.equilibrium.Gr.T)
+    assert K.null_basis(GrT, work[21]) == -1
