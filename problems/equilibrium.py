@@ -66,9 +66,13 @@ def grasp_matrix(positions, normals, models, reference_point):
 @njit
 def grasp_length(positions, reference_point):
     """L = max_i ‖c_i − o‖ [m], or 1 m when every contact sits at o."""
-    d = positions - reference_point.reshape((1, 3))
-    L = np.sqrt(np.max(np.sum(d * d, axis=1)))
-    return L if L > 0.0 else 1.0
+    L2 = 0.0
+    for i in range(positions.shape[0]):
+        d2 = 0.0
+        for a in range(3):
+            d2 += (positions[i, a] - reference_point[a]) ** 2
+        L2 = max(L2, d2)
+    return np.sqrt(L2) if L2 > 0.0 else 1.0
 
 
 @njit
@@ -189,8 +193,13 @@ def reduce_equilibrium(G, w, scale, jacobi=False):
     multiplier_map : (6, rank) T with yᵀ(Gr t + wr) = (T y)ᵀ(G t + w): maps multipliers of
         the reduced rows to wrench multipliers u.
     """
-    Gs = G * scale.reshape((6, 1))
-    ws = w * scale
+    m = G.shape[1]
+    Gs = np.empty((6, m))
+    ws = np.empty(6)
+    for a in range(6):
+        ws[a] = w[a] * scale[a]
+        for b in range(m):
+            Gs[a, b] = G[a, b] * scale[a]
     if jacobi:
         U, s, Vt = _thin_svd(Gs)
     else:
@@ -199,12 +208,30 @@ def reduce_equilibrium(G, w, scale, jacobi=False):
     for i in range(s.shape[0]):
         if s[i] > RANK_TOL * s[0]:
             rank += 1
-    Ur = np.ascontiguousarray(U[:, :rank])
-    coef = Ur.T @ ws
-    outside = ws - Ur @ coef
-    residual = np.sqrt(np.sum(outside * outside)) / (1.0 + np.sqrt(np.sum(ws * ws)))
+    # explicit loops, not small matrix products (each a BLAS call from compiled code)
+    wr = np.zeros(rank)
+    outside = ws.copy()
+    for k in range(rank):
+        v = 0.0
+        for a in range(6):
+            v += U[a, k] * ws[a]
+        for a in range(6):
+            outside[a] -= U[a, k] * v
+        wr[k] = v / s[k]
+    norm_out = 0.0
+    norm_w = 0.0
+    for a in range(6):
+        norm_out += outside[a] * outside[a]
+        norm_w += ws[a] * ws[a]
+    residual = np.sqrt(norm_out) / (1.0 + np.sqrt(norm_w))
     Gr = Vt[:rank].copy()
-    wr = coef / s[:rank]
-    t_p = -(Gr.T @ wr)
-    multiplier_map = scale.reshape((6, 1)) * Ur / s[:rank].reshape((1, rank))
-    return rank, Gr, wr, t_p, residual, outside * scale, multiplier_map
+    t_p = np.zeros(m)
+    multiplier_map = np.empty((6, rank))
+    for k in range(rank):
+        for b in range(m):
+            t_p[b] -= Gr[k, b] * wr[k]
+        for a in range(6):
+            multiplier_map[a, k] = scale[a] * U[a, k] / s[k]
+    for a in range(6):
+        outside[a] *= scale[a]
+    return rank, Gr, wr, t_p, residual, outside, multiplier_map
