@@ -26,6 +26,33 @@ def _frozen(values, shape=None, dtype=float) -> np.ndarray:
     return array
 
 
+#: the float fields of a grasp in the order of its record (:attr:`Grasp.record`): name,
+#: trailing shape, and whether the field has one row per contact
+RECORD_FIELDS = (("positions", (3,), True), ("normals", (3,), True), ("mu", (), True),
+                 ("fmin", (), True), ("fmax", (), True), ("weights", (3,), True),
+                 ("torsion", (), True), ("reference_point", (3,), False),
+                 ("external_wrench", (6,), False))
+
+
+def record_layout(n: int) -> tuple[tuple[str, int, tuple[int, ...]], ...]:
+    """(field, start, shape) of every float field in the record of a grasp with n
+    contacts; the record's length is the last start plus the last size (13 n + 9)."""
+    layout, start = [], 0
+    for name, trailing, per_contact in RECORD_FIELDS:
+        shape = ((n,) if per_contact else ()) + trailing
+        layout.append((name, start, shape))
+        start += int(np.prod(shape))
+    return tuple(layout)
+
+
+def split_records(records: np.ndarray, n: int) -> dict[str, np.ndarray]:
+    """The fields of N stacked records (N, 13 n + 9) of grasps with n contacts, as views
+    (N, *shape) — the struct of arrays of a batch."""
+    N = records.shape[0]
+    return {name: records[:, start:start + int(np.prod(shape))].reshape((N, *shape))
+            for name, start, shape in record_layout(n)}
+
+
 @dataclass(frozen=True, eq=False)
 class Hand:
     """The hand's kinematics and inertias (always SI, never unit-converted).
@@ -95,6 +122,9 @@ class Grasp:
     reference_point : (3,) o [m].
     external_wrench : (6,) w about o [N, N·m].
     hand : optional :class:`Hand`.
+    record : (13 n + 9,) every float field above in one read-only block, in the order of
+        :data:`RECORD_FIELDS` (the fields are views of it), so that a batch of grasps
+        stacks by one copy per grasp.
     """
 
     name: str
@@ -109,18 +139,20 @@ class Grasp:
     reference_point: np.ndarray = field(default_factory=lambda: np.zeros(3))
     external_wrench: np.ndarray = field(default_factory=lambda: np.zeros(6))
     hand: Hand | None = None
+    record: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self):
         n = len(self.models)
         set_ = object.__setattr__
-        set_(self, "positions", _frozen(self.positions, (n, 3)))
-        set_(self, "normals", _frozen(self.normals, (n, 3)))
         set_(self, "models", _frozen(self.models, (n,), np.int64))
-        for name in ("mu", "fmin", "fmax", "torsion"):
-            set_(self, name, _frozen(getattr(self, name), (n,)))
-        set_(self, "weights", _frozen(self.weights, (n, 3)))
-        set_(self, "reference_point", _frozen(self.reference_point, (3,)))
-        set_(self, "external_wrench", _frozen(self.external_wrench, (6,)))
+        layout = record_layout(n)
+        parts = [np.asarray(getattr(self, name), dtype=float).reshape(shape).ravel()
+                 for name, _, shape in layout]
+        record = np.concatenate(parts)
+        record.setflags(write=False)
+        for (name, start, shape), part in zip(layout, parts, strict=True):
+            set_(self, name, record[start:start + part.size].reshape(shape))
+        set_(self, "record", record)
 
     # -- construction -------------------------------------------------------------------
     @classmethod

@@ -21,15 +21,15 @@ from dataclasses import dataclass
 import numpy as np
 
 from gfobench.problems import Grasp
+from gfobench.problems.grasp import RECORD_FIELDS, split_records
 
 from . import _newton_kernels as K
 from .newton import PROFILE_EPS, BarrierNewton
 
-#: the per-grasp fields of a batch, in :func:`solve_arrays`' order, with their shapes
-FIELDS = (("positions", "(N, n, 3) [m]"), ("normals", "(N, n, 3)"), ("mu", "(N, n)"),
-          ("fmin", "(N, n) [N]"), ("fmax", "(N, n) [N]"), ("weights", "(N, n, 3)"),
-          ("torsion", "(N, n) [m]"), ("reference_point", "(N, 3) [m]"),
-          ("external_wrench", "(N, 6) [N, N·m]"))
+#: the per-grasp fields of a batch, in :func:`solve_arrays`' order (a Grasp's record
+#: order), with their shapes
+FIELDS = tuple((name, "(N" + ", n" * per_contact + "".join(f", {k}" for k in trailing) + ")")
+               for name, trailing, per_contact in RECORD_FIELDS)
 
 
 @dataclass(frozen=True)
@@ -62,7 +62,8 @@ def solve_batch(grasps: Sequence[Grasp], settings: str = "default", **options) -
     parts = []
     for members in groups.values():
         chosen = [grasps[k] for k in members]
-        arrays = {name: _stack([getattr(g, name) for g in chosen]) for name, _ in FIELDS}
+        records = np.frombuffer(b"".join([g.record for g in chosen])).reshape(len(chosen), -1)
+        arrays = split_records(records, chosen[0].n_contacts)
         parts.append(solve_arrays(chosen[0].models, settings=settings,
                                   names=[g.name for g in chosen], **arrays, **options))
     if len(parts) == 1:
@@ -119,11 +120,6 @@ def solve_arrays(models, positions, normals, mu, fmin, fmax, weights, torsion, r
         objective[k] = np.nan if result.objective is None else result.objective
         iterations[k] = result.iterations or 0
     return BatchResult(status=status, forces=forces, objective=objective, iterations=iterations)
-
-
-def _stack(arrays: list[np.ndarray]) -> np.ndarray:
-    """np.stack of equal-shape arrays, by one concatenation (a few times faster)."""
-    return np.concatenate(arrays).reshape((len(arrays), *arrays[0].shape))
 
 
 def _read_only(values, dtype) -> np.ndarray:

@@ -3,6 +3,8 @@ the certificate check and the two-disk optimum."""
 
 from __future__ import annotations
 
+import pickle
+
 import numpy as np
 import pytest
 import scipy.optimize as so
@@ -16,6 +18,7 @@ from gfobench.problems.conic import certificate_from_duals
 from gfobench.problems.contacts import CONSTRAINTS, friction_alpha
 from gfobench.problems.cost import phi
 from gfobench.problems.evaluate import barrier_cost
+from gfobench.problems.grasp import RECORD_FIELDS, split_records
 
 # -- σ: gradients and Hessians against central differences ------------------------------
 
@@ -233,3 +236,25 @@ def test_twodisk_rest_optimum_is_the_pure_squeeze():
     V, g, _ = barrier_cost(grasp, independent.x * squeeze)
     assert V == pytest.approx(squeeze_cost(independent.x), rel=1e-12)
     assert abs(g @ direction) < 1e-8 * V  # stationary along ker G
+
+
+# -- the grasp's record ------------------------------------------------------------------
+@settings(max_examples=50)
+@given(grasp=grasps())
+def test_a_grasp_record_holds_every_float_field(grasp):
+    """Grasp.record is one read-only block whose views are the float fields, in
+    RECORD_FIELDS order; stacked records split back into them; copies rebuild it."""
+    assert not grasp.record.flags.writeable
+    assert grasp.record.size == 13 * grasp.n_contacts + 9
+    stacked = split_records(np.stack([np.zeros_like(grasp.record), grasp.record]),
+                            grasp.n_contacts)
+    for name, _, _ in RECORD_FIELDS:
+        value = getattr(grasp, name)
+        assert not value.flags.writeable and value.flags.c_contiguous
+        assert np.shares_memory(value, grasp.record)
+        assert np.array_equal(stacked[name][1], value, equal_nan=True)
+    copy = pickle.loads(pickle.dumps(grasp))
+    assert copy == grasp and not copy.record.flags.writeable
+    moved = grasp.with_wrench(np.ones(6))
+    assert np.array_equal(moved.record[-6:], np.ones(6))
+    assert np.array_equal(moved.record[:-6], grasp.record[:-6], equal_nan=True)
