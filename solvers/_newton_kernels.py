@@ -154,7 +154,7 @@ def contact_geometry(models, normals, mu, fmin, fmax, weights, torsion):
 
 
 # -- σ and V at a point ---------------------------------------------------------------
-@njit
+@njit(inline=True)
 def contact_values(i, t, geo, S):
     """σ_ij of contact i at t into S (3,); returns the contact's constraint count J."""
     models, offsets, normals, alpha, fmin, fmax, e, weights = geo
@@ -171,7 +171,7 @@ def contact_values(i, t, geo, S):
     return 2
 
 
-@njit
+@njit(inline=True)
 def contact_sigma(i, t, geo, S, D, H):
     """σ_ij of contact i at t with its derivatives, into the padded scratch S (3,),
     D (3, 4), H (3, 4, 4); returns the contact's constraint count J."""
@@ -189,7 +189,7 @@ def contact_sigma(i, t, geo, S, D, H):
     return 2
 
 
-@njit
+@njit(inline=True)
 def barrier_value(t, kappa, geo, scr):
     """V_κ(t) (+∞ outside the interior when κ = 0; NaN at p = 0)."""
     weights = geo[7]
@@ -201,7 +201,7 @@ def barrier_value(t, kappa, geo, scr):
     return V
 
 
-@njit
+@njit(inline=True)
 def barrier_derivatives(t, kappa, geo, scr, g, Hb):
     """V_κ(t), with its gradient written into g (m,) and its Hessian blocks into Hb."""
     models, offsets, weights = geo[0], geo[1], geo[7]
@@ -219,7 +219,7 @@ def barrier_derivatives(t, kappa, geo, scr, g, Hb):
     return V
 
 
-@njit
+@njit(inline=True)
 def max_sigma(t, geo, scr):
     """max_ij σ_ij(t) [N]."""
     S = scr[0]
@@ -583,7 +583,7 @@ def null_basis(GrT, A):
     return dk
 
 
-@njit
+@njit(inline=True)
 def null_space_step(g, Hb, A, dk, geo, work):
     """The Newton step Δt = −A (Aᵀ H A)⁻¹ Aᵀ g on {G t + w = 0} through the dk×dk reduced
     Hessian in the basis A (m, dk) of ker G (:func:`null_basis`, dk ≤ r ≤ 6): O(m dk²),
@@ -630,7 +630,7 @@ def null_space_step(g, Hb, A, dk, geo, work):
     return ok, lam2
 
 
-@njit
+@njit(inline=True)
 def equality_residual(t, GrT, wr, out):
     """out (r,) ← Gr t + wr."""
     m, r = GrT.shape
@@ -641,7 +641,7 @@ def equality_residual(t, GrT, wr, out):
         out[k] = v
 
 
-@njit
+@njit(inline=True)
 def project(t, GrT, wr, c):
     """t ← t − Grᵀ(Gr t + wr): the nearest point of the affine set {G t + w = 0}
     (c (r,) is scratch)."""
