@@ -1,7 +1,8 @@
 """Speed of ``barrier:newton`` beside Clarabel, OSQP and itself in batch — the issue's
 speed targets, measured side by side in one run (never in tests).
 
-Run ``python -m gfobench.benchmarks.speed [--repeats R] [--batch N] [--json FILE]``.
+Run ``python -m gfobench.benchmarks.speed [--repeats R] [--batch N] [--batch-repeats K]
+[--json FILE]``.
 
 * Single solves: the median wall time of the whole call
   ``get("barrier:newton").solve(grasp)`` on a freshly built Grasp (cold: a new object per
@@ -21,8 +22,9 @@ Run ``python -m gfobench.benchmarks.speed [--repeats R] [--batch N] [--json FILE
 * Batch: N fresh two-disk grasps with random feasible loads (vertical up to 8 N, sideways
   up to ±3 N): :func:`gfobench.solvers.batch.solve_batch` on the Grasp objects and
   :func:`gfobench.solvers.batch.solve_arrays` on their struct of arrays, solves per
-  second on one core; every returned force vector is then judged by the checker (not
-  timed).
+  second on one core, the median over ``--batch-repeats`` calls (each call solves all N
+  from scratch: nothing is kept between calls); every force vector returned by the
+  first call is then judged by the checker (not timed).
 """
 
 from __future__ import annotations
@@ -160,31 +162,39 @@ def tracking_times() -> dict:
     return out
 
 
-def batch_rates(count: int, seed: int = 0) -> dict:
+def batch_rates(count: int, repeats: int = 5, seed: int = 0) -> dict:
     """Two-disk solves per second through solve_batch (Grasps in) and solve_arrays (a
-    struct of arrays in), with the checker's verdict on every returned force vector."""
+    struct of arrays in), medians over ``repeats`` calls, with the checker's verdict on
+    every force vector of the first call."""
     rng = np.random.default_rng(seed)
     base = instances.build("twodisk-rest")
     wrenches = np.zeros((count, 6))
     wrenches[:, 0] = rng.uniform(-3.0, 3.0, count)
     wrenches[:, 2] = -rng.uniform(0.0, 8.0, count)
     grasps = [base.with_wrench(w) for w in wrenches]
-    solve_batch(grasps[:10])
-    start = time.perf_counter()
-    result = solve_batch(grasps)
-    grasps_s = time.perf_counter() - start
     arrays = {name: np.repeat(getattr(base, name)[None], count, axis=0) for name, _ in FIELDS}
     arrays["external_wrench"] = wrenches
-    start = time.perf_counter()
-    soa = solve_arrays(base.models, **arrays)
-    arrays_s = time.perf_counter() - start
+    solve_batch(grasps[:10])
+    results, grasps_s, arrays_s = [], [], []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        results.append(solve_batch(grasps))
+        grasps_s.append(time.perf_counter() - start)
+        start = time.perf_counter()
+        soa = solve_arrays(base.models, **arrays)
+        arrays_s.append(time.perf_counter() - start)
+    result = results[0]
     passed = sum(check(g, t).passed for g, t in zip(grasps, result.forces, strict=True)
                  if t is not None)
-    return {"count": count, "optimal": int(np.sum(result.status == "optimal")),
+    return {"count": count, "repeats": repeats,
+            "optimal": int(np.sum(result.status == "optimal")),
             "checker_passed": int(passed),
             "agree": bool(all(np.array_equal(a, b) for a, b in
                               zip(result.forces, soa.forces, strict=True))),
-            "grasps_per_s": count / grasps_s, "arrays_per_s": count / arrays_s}
+            "grasps_per_s": count / float(np.median(grasps_s)),
+            "arrays_per_s": count / float(np.median(arrays_s)),
+            "grasps_per_s_range": [count / max(grasps_s), count / min(grasps_s)],
+            "arrays_per_s_range": [count / max(arrays_s), count / min(arrays_s)]}
 
 
 def _ms(seconds: float | None) -> str:
@@ -205,10 +215,11 @@ def report(rows: list[dict], slope: float, tracking: dict, batch: dict) -> str:
                  f"{tracking['paper'] * 1e6:.1f}; OSQP update+solve "
                  f"{tracking['osqp'] * 1e6:.1f} (ratio "
                  f"{tracking['osqp'] / tracking['predictor']:.1f}×)")
+    low, high = batch["grasps_per_s_range"]
     lines.append(f"batch: {batch['count']} two-disk grasps, {batch['optimal']} optimal, "
-                 f"{batch['checker_passed']} pass the checker; "
-                 f"{batch['grasps_per_s']:,.0f} solves/s from Grasps, "
-                 f"{batch['arrays_per_s']:,.0f} solves/s from arrays")
+                 f"{batch['checker_passed']} pass the checker; median of "
+                 f"{batch['repeats']} calls: {batch['grasps_per_s']:,.0f} solves/s from "
+                 f"Grasps ({low:,.0f}–{high:,.0f}), {batch['arrays_per_s']:,.0f} from arrays")
     return "\n".join(lines)
 
 
@@ -216,12 +227,13 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=21)
     parser.add_argument("--batch", type=int, default=100_000)
+    parser.add_argument("--batch-repeats", type=int, default=5)
     parser.add_argument("--json", help="also write the figures to this file")
     args = parser.parse_args(argv)
     rows = single_solves(args.repeats)
     slope = step_slope(rows)
     tracking = tracking_times()
-    batch = batch_rates(args.batch)
+    batch = batch_rates(args.batch, args.batch_repeats)
     print(report(rows, slope, tracking, batch))
     if args.json:
         with open(args.json, "w") as handle:

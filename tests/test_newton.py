@@ -352,3 +352,23 @@ def test_large_grasps_keep_the_schur_step():
     work = K.make_work(grasp.n_contacts, grasp.size)
     GrT = np.ascontiguousarray(grasp.equilibrium.Gr.T)
     assert K.null_basis(GrT, work[21]) == -1
+
+
+# -- the speed script (its figures are judged by people, never here) --------------------------
+def test_the_speed_script_runs_and_reports_every_figure(tmp_path):
+    """A tiny run of ``python -m gfobench.benchmarks.speed``: every instance solved, the
+    batch's forces all optimal and passing the checker, solve_batch and solve_arrays
+    agreeing bitwise — no timing is asserted."""
+    out = tmp_path / "speed.json"
+    run = subprocess.run([sys.executable, "-m", "gfobench.benchmarks.speed", "--repeats", "1",
+                          "--batch", "50", "--batch-repeats", "2", "--json", str(out)],
+                         capture_output=True, text=True, timeout=600)
+    assert run.returncode == 0, run.stderr
+    assert "solves/s from Grasps" in run.stdout
+    figures = json.loads(out.read_text())
+    assert [row["instance"] for row in figures["single"]][:3] == [
+        "twodisk-rest", "twodisk-w1", "twodisk-w2"]
+    assert all(row["ratio"] > 0 and row["iterations"] > 0 for row in figures["single"])
+    batch = figures["batch"]
+    assert batch["count"] == batch["optimal"] == batch["checker_passed"] == 50
+    assert batch["agree"] and batch["repeats"] == 2
