@@ -30,4 +30,4 @@ bench: install
 	$(BIN)/gfobench report $(RUN) -o $(RUN)/report
 
 clean:
-	rm -rf $(VENV) build results/runs
+	rm -rf $(VENV) build results/runs __pycache__/gfobench-numba-*

@@ -3,14 +3,44 @@
 Kernels are written once, in the subset of numpy that numba compiles. With numba's own
 ``NUMBA_DISABLE_JIT=1`` in the environment the same source runs as plain numpy; the test
 suite runs both and compares them.
+
+Compiled kernels are cached on disk. numba keys a function's cache on the source of its
+own file only, so a kernel whose callee changed in another file (σ in ``sigma.py`` under
+the Newton kernels, say) would load its old machine code. The cache therefore lives in a
+directory named by a digest of every file in :data:`KERNEL_SOURCES`: any change to any of
+them compiles everything afresh.
 """
 
+import hashlib
+import os
+from functools import cache
+from pathlib import Path
+
 from numba import njit as _njit
+from numba.core import config as _config
+
+#: the package's root folder (``gfobench``)
+ROOT = Path(__file__).resolve().parent.parent
+#: every file that defines compiled kernels, relative to :data:`ROOT`
+KERNEL_SOURCES = ("problems/_jit.py", "problems/contacts.py", "problems/cost.py",
+                  "problems/equilibrium.py", "problems/sigma.py", "solvers/_newton_kernels.py")
+
+
+@cache
+def cache_dir() -> str:
+    """The numba cache directory of this source: ``gfobench-numba-<digest>`` under
+    ``NUMBA_CACHE_DIR`` when it is set, else under the package's ``__pycache__``."""
+    digest = hashlib.sha256()
+    for name in KERNEL_SOURCES:
+        digest.update((ROOT / name).read_bytes())
+    base = _config.CACHE_DIR or str(ROOT / "__pycache__")
+    return os.path.join(base, f"gfobench-numba-{digest.hexdigest()[:16]}")
 
 
 def njit(function=None, *, inline: bool = False):
-    """Compile ``function`` with numba (cached on disk), or return it unchanged when
-    ``NUMBA_DISABLE_JIT=1``. Used bare (``@njit``) or as ``@njit(inline=True)``.
+    """Compile ``function`` with numba (cached on disk in :func:`cache_dir`), or return it
+    unchanged when ``NUMBA_DISABLE_JIT=1``. Used bare (``@njit``) or as
+    ``@njit(inline=True)``.
 
     ``error_model="numpy"``: a float division by zero gives ±inf or NaN as it does in
     numpy (the pure-numpy path), instead of raising ZeroDivisionError. It is also what
@@ -27,5 +57,11 @@ def njit(function=None, *, inline: bool = False):
     if inline:
         options["inline"] = "always"
     if function is None:
-        return _njit(**options)
-    return _njit(**options)(function)
+        return lambda f: njit(f, inline=inline)
+    # numba picks a function's cache directory when it is decorated
+    user_dir = _config.CACHE_DIR
+    _config.CACHE_DIR = cache_dir()
+    try:
+        return _njit(**options)(function)
+    finally:
+        _config.CACHE_DIR = user_dir
