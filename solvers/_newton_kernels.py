@@ -535,6 +535,19 @@ def kkt_step(g, c, Hb, GrT, geo, work, b, gs, hss):
 
 
 @njit
+def _remove_components(A, k, B, count):
+    """A[:, k] ← A[:, k] minus its components along the orthonormal columns B[:, :count]
+    (classical Gram–Schmidt; B may be A itself)."""
+    m = A.shape[0]
+    for q in range(count):
+        v = 0.0
+        for a in range(m):
+            v += B[a, q] * A[a, k]
+        for a in range(m):
+            A[a, k] -= v * B[a, q]
+
+
+@njit
 def null_basis(GrT, A):
     """A[:, :m − r] ← an orthonormal basis of ker G (the complement in R^m of GrT's
     orthonormal columns) when m − r ≤ r, and return m − r; else return −1 (A untouched).
@@ -562,18 +575,8 @@ def null_basis(GrT, A):
             A[a, k] = 0.0
         A[j, k] = 1.0
         for _ in range(2):
-            for q in range(r):
-                v = 0.0
-                for a in range(m):
-                    v += GrT[a, q] * A[a, k]
-                for a in range(m):
-                    A[a, k] -= v * GrT[a, q]
-            for q in range(k):
-                v = 0.0
-                for a in range(m):
-                    v += A[a, q] * A[a, k]
-                for a in range(m):
-                    A[a, k] -= v * A[a, q]
+            _remove_components(A, k, GrT, r)
+            _remove_components(A, k, A, k)
         norm = 0.0
         for a in range(m):
             norm += A[a, k] * A[a, k]
