@@ -657,6 +657,16 @@ def project(t, GrT, wr, c):
         t[a] -= v
 
 
+@njit(inline=True)
+def trial_point(t, d, alpha, GrT, wr, t2, c):
+    """t2 ← the projection of t + α d onto the affine set (c (r,) is scratch): every trial
+    point of a line search, so the rounding of long steps does not accumulate in the
+    equilibrium residual."""
+    for a in range(t.shape[0]):
+        t2[a] = t[a] + alpha * d[a]
+    project(t2, GrT, wr, c)
+
+
 @njit
 def lift_zero_forces(t, geo, GrT):
     """Move t within the affine set off p_i = 0, where ‖p‖ has its kink: for each hard or
@@ -763,7 +773,6 @@ def minimize(t, kappa, eps, max_iter, geo, GrT, wr, scr, work):
     zero, c, A = work[19], work[20], work[21]
     nob[:] = 0.0
     zero[:] = 0.0
-    m = t.shape[0]
     dk = null_basis(GrT, A)
     V = barrier_derivatives(t, kappa, geo, scr, g, Hb)
     if not np.isfinite(V):
@@ -781,9 +790,7 @@ def minimize(t, kappa, eps, max_iter, geo, GrT, wr, scr, work):
             return (CONVERGED if -lam2 <= NEAR * V else SINGULAR), V, step
         final = lam2 <= 2.0 * eps * V
         if final or lam2 <= NEAR * V:
-            for a in range(m):
-                t2[a] = t[a] + d[a]
-            project(t2, GrT, wr, c)
+            trial_point(t, d, 1.0, GrT, wr, t2, c)
             V2 = barrier_derivatives(t2, kappa, geo, scr, g2, Hb2)
             if np.isfinite(V2) and V2 <= V + ROUNDING * abs(V):
                 t[:] = t2
@@ -804,9 +811,7 @@ def minimize(t, kappa, eps, max_iter, geo, GrT, wr, scr, work):
                 alpha = 0.5
         accepted = False
         for _ in range(HALVINGS):
-            for a in range(m):
-                t2[a] = t[a] + alpha * d[a]
-            project(t2, GrT, wr, c)
+            trial_point(t, d, alpha, GrT, wr, t2, c)
             V2 = barrier_derivatives(t2, kappa, geo, scr, g2, Hb2)
             if V2 <= V - ARMIJO * alpha * lam2 and V2 < V:
                 accepted = True
@@ -827,14 +832,11 @@ def _expanded_step(t, d, V, lam2, kappa, geo, GrT, wr, scr, t2, c):
     """Far from the minimizer (λ² > EXPAND·V) a barrier term dominates and a Newton
     step only widens its margin by a third; try α = 1, 2, 4, … (up to 2^EXPANSIONS) and
     keep the best that satisfies Armijo. Returns that α, or 0 when α = 1 fails."""
-    m = t.shape[0]
     best = V
     best_alpha = 0.0
     alpha = 1.0
     for _ in range(EXPANSIONS + 1):
-        for a in range(m):
-            t2[a] = t[a] + alpha * d[a]
-        project(t2, GrT, wr, c)
+        trial_point(t, d, alpha, GrT, wr, t2, c)
         V2 = barrier_value(t2, kappa, geo, scr)
         if not (V2 <= V - ARMIJO * alpha * lam2 and V2 < best):
             break
@@ -1218,9 +1220,7 @@ def phase1(t, geo, GrT, wr, max_iter, gap_tol):
             alpha = 1.0
             accepted = False
             for _ in range(HALVINGS):
-                for a in range(m):
-                    t2[a] = t[a] + alpha * d[a]
-                project(t2, GrT, wr, c)
+                trial_point(t, d, alpha, GrT, wr, t2, c)
                 s2 = s + alpha * ds
                 F2, gs2, hss2 = phase1_derivatives(t2, s2, tau, geo, g2, Hb2, b2)
                 # in the quadratic region (λ² ≤ PHASE1_NEAR) the full step is taken once it
