@@ -23,17 +23,22 @@ WARMUP_INSTANCES = ("twodisk-rest", "twodisk-soft", "twodisk-rest-lr2")
 SLEEP_ENV = "GFOBENCH_TEST_SLEEP"
 
 
-class Steady(Solver):
-    """``margin:test-steady``: answers at once with a deterministic result: ``optimal``
-    with equilibrium forces t_p + A·1 (an internal force added, so no p_i is 0) and
-    objective = number of contacts."""
+class _Fake(Solver):
+    """What every test solver shares: the margin formulation and a fixed version."""
 
     formulation = "margin"
-    backend = "test-steady"
 
     @classmethod
     def backend_version(cls, **options) -> str:
         return "test"
+
+
+class Steady(_Fake):
+    """``margin:test-steady``: answers at once with a deterministic result: ``optimal``
+    with equilibrium forces t_p + A·1 (an internal force added, so no p_i is 0) and
+    objective = number of contacts."""
+
+    backend = "test-steady"
 
     def _solve(self, grasp, settings, warm_start, time_limit):
         time.sleep(float(os.environ.get(SLEEP_ENV, "0")))
@@ -43,15 +48,10 @@ class Steady(Solver):
                       solve_time_s=1e-4 * grasp.n_contacts)
 
 
-class Hanging(Solver):
+class Hanging(_Fake):
     """``margin:test-hang``: never returns (except on the warm-up instance)."""
 
-    formulation = "margin"
     backend = "test-hang"
-
-    @classmethod
-    def backend_version(cls, **options) -> str:
-        return "test"
 
     def _solve(self, grasp, settings, warm_start, time_limit):
         while grasp.name not in WARMUP_INSTANCES:
@@ -59,16 +59,11 @@ class Hanging(Solver):
         return Result(self.id, grasp.name, "failed")
 
 
-class Crashing(Solver):
+class Crashing(_Fake):
     """``margin:test-segfault``: dereferences a null pointer (except on the warm-up
     instance), killing its process with SIGSEGV."""
 
-    formulation = "margin"
     backend = "test-segfault"
-
-    @classmethod
-    def backend_version(cls, **options) -> str:
-        return "test"
 
     def _solve(self, grasp, settings, warm_start, time_limit):
         if grasp.name not in WARMUP_INSTANCES:
