@@ -905,11 +905,31 @@ def barrier_core(positions, normals, models, mu, fmin, fmax, weights, torsion,
     return NOT_IN_OMEGA, V, steps, kappa
 
 
+@njit(inline=True)
+def grasp_fields(record, n):
+    """The float fields of a grasp with n contacts as views into its record (the layout of
+    :func:`gfobench.problems.grasp.record_layout`): positions, normals (n, 3), mu, fmin,
+    fmax (n,), weights (n, 3), torsion (n,), reference_point (3,), wrench (6,)."""
+    positions = record[0:3 * n].reshape((n, 3))
+    normals = record[3 * n:6 * n].reshape((n, 3))
+    mu = record[6 * n:7 * n]
+    fmin = record[7 * n:8 * n]
+    fmax = record[8 * n:9 * n]
+    weights = record[9 * n:12 * n].reshape((n, 3))
+    torsion = record[12 * n:13 * n]
+    reference_point = record[13 * n:13 * n + 3]
+    wrench = record[13 * n + 3:13 * n + 9]
+    return positions, normals, mu, fmin, fmax, weights, torsion, reference_point, wrench
+
+
 @njit
-def barrier_solve(positions, normals, models, mu, fmin, fmax, weights, torsion,
-                  reference_point, wrench, kappa_rel, eps, max_iter, warm):
-    """:func:`barrier_core` with its own workspace. Returns (code, t, V, steps, κ̄, u)."""
+def barrier_solve(record, models, kappa_rel, eps, max_iter, warm):
+    """:func:`barrier_core` on a grasp's record (one argument for its ten float fields,
+    because numba's dispatch costs per argument) with its own workspace.
+    Returns (code, t, V, steps, κ̄, u)."""
     n = models.shape[0]
+    positions, normals, mu, fmin, fmax, weights, torsion, reference_point, wrench = \
+        grasp_fields(record, n)
     m = eq.contact_offsets(models)[-1]
     t = np.empty(m)
     u = np.zeros(6)
@@ -958,9 +978,11 @@ def barrier_batch(positions, normals, models, mu, fmin, fmax, weights, torsion,
 
 # -- pieces for the Python-side procedure (Proposition 3, phase I, tracking) ------------
 @njit
-def prepare(positions, normals, models, mu, fmin, fmax, weights, torsion, reference_point,
-            wrench):
-    """The reduced problem of a grasp: (geo, GrT, wr, T, residual, u_out)."""
+def prepare(record, models):
+    """The reduced problem of a grasp given by its record and contact models: (geo, GrT,
+    wr, T, residual, u_out)."""
+    positions, normals, mu, fmin, fmax, weights, torsion, reference_point, wrench = \
+        grasp_fields(record, models.shape[0])
     G = eq.grasp_matrix(positions, normals, models, reference_point)
     scale = eq.wrench_scale(eq.grasp_length(positions, reference_point))
     rank, Gr, wr, t_p, residual, u, T = eq.reduce_equilibrium(G, wrench, scale, True)

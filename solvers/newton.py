@@ -145,10 +145,7 @@ class BarrierNewton(Solver):
         eps = PROFILE_EPS[settings]
         warm = _warm(grasp, warm_start)
         code, t, V, steps, kappa, u = K.barrier_solve(
-            grasp.positions, grasp.normals, grasp.models, grasp.mu, grasp.fmin, grasp.fmax,
-            grasp.weights, grasp.torsion, grasp.reference_point, grasp.external_wrench,
-            self.kappa_rel, eps, self.max_iterations, warm,
-        )
+            grasp.record, grasp.models, self.kappa_rel, eps, self.max_iterations, warm)
         if code == K.OPTIMAL:
             return Result(self.id, grasp.name, "optimal", forces=t, objective=V,
                           iterations=steps, solve_time_s=time.perf_counter() - start,
@@ -184,10 +181,7 @@ class _Procedure:
         self.deadline = None if time_limit is None else start + time_limit
         self.eps = PROFILE_EPS[settings]
         g = grasp
-        self.geo, self.GrT, self.wr, self.T, _, _ = K.prepare(
-            g.positions, g.normals, g.models, g.mu, g.fmin, g.fmax, g.weights, g.torsion,
-            g.reference_point, g.external_wrench,
-        )
+        self.geo, self.GrT, self.wr, self.T, _, _ = K.prepare(g.record, g.models)
         r = self.GrT.shape[1]
         self.A = np.linalg.qr(self.GrT, mode="complete")[0][:, r:]
 
@@ -332,10 +326,7 @@ class BarrierNewtonPhase1(BarrierNewton):
         eps = PROFILE_EPS[settings]
         warm = _warm(grasp, warm_start)
         g = grasp
-        geo, GrT, wr, T, residual, u = K.prepare(
-            g.positions, g.normals, g.models, g.mu, g.fmin, g.fmax, g.weights, g.torsion,
-            g.reference_point, g.external_wrench,
-        )
+        geo, GrT, wr, T, residual, u = K.prepare(g.record, g.models)
         if residual > eq.RANGE_TOL:
             return self._outside_range(grasp, start, warm_start)
         info = {"warm_start": warm_start is not None}
@@ -394,9 +385,7 @@ def cost_in_y(grasp: Grasp, y: np.ndarray, kappa: float | None = None):
     (V, ∂V/∂y (h,), ∂²V/∂y² (h, h), t (len(t),), A (len(t), h)).
     """
     g = grasp
-    geo, GrT, wr, _, _, _ = K.prepare(g.positions, g.normals, g.models, g.mu, g.fmin, g.fmax,
-                                      g.weights, g.torsion, g.reference_point,
-                                      g.external_wrench)
+    geo, GrT, wr, _, _, _ = K.prepare(g.record, g.models)
     kappa = KAPPA_REL * float(np.min(g.fmin)) if kappa is None else float(kappa)
     r = GrT.shape[1]
     A = np.linalg.qr(GrT, mode="complete")[0][:, r:]

@@ -102,8 +102,7 @@ def track(grasp: Grasp, times, wrenches, law: str = "predictor", gain: float = 1
     _check_in_range(grasp, wrenches)
 
     g = grasp
-    geo, GrT, wr, T, _, _ = K.prepare(g.positions, g.normals, g.models, g.mu, g.fmin, g.fmax,
-                                      g.weights, g.torsion, g.reference_point, wrenches[0])
+    geo, GrT, wr, T, _, _ = K.prepare(g.with_wrench(wrenches[0]).record, g.models)
     kappa = kappa_rel * float(np.min(g.fmin))
     if start is None:
         t, _ = K.start_point(geo, GrT, wr)

@@ -22,6 +22,7 @@ from gfobench.benchmarks import load_ratio
 from gfobench.problems import Contact, Grasp, instances
 from gfobench.problems.check import check
 from gfobench.problems.cost import phi_at
+from gfobench.problems.grasp import RECORD_FIELDS
 from gfobench.solvers import _newton_kernels as K
 from gfobench.solvers import get
 from gfobench.solvers.newton import cost_in_y
@@ -244,6 +245,16 @@ def test_jacobi_reduction_matches_lapack():
         _reductions_agree(g.G, g.external_wrench, g.scale)
 
 
+@given(grasp=model_helpers.grasps(max_contacts=6))
+def test_the_kernels_read_a_grasp_record_in_its_layout(grasp):
+    """K.grasp_fields (the kernels' reading of Grasp.record) gives every float field of
+    the grasp, in RECORD_FIELDS order."""
+    fields = K.grasp_fields(grasp.record, grasp.n_contacts)
+    assert len(fields) == len(RECORD_FIELDS)
+    for (name, _, _), value in zip(RECORD_FIELDS, fields, strict=True):
+        assert np.array_equal(value, getattr(grasp, name), equal_nan=True), name
+
+
 # -- the pure-numpy path ----------------------------------------------------------------------
 NUMPY_CASES = """
 import json, sys
@@ -306,9 +317,7 @@ def test_the_null_space_step_is_the_schur_step(grasp, kappa_rel):
     rounding, and step and decrement are the Schur step's where H is well conditioned
     (an active quadratic piece of V_κ̄ at the start, curvature 3/κ̄⁴, leaves the Schur
     step refined only to about 1e-5)."""
-    geo, GrT, wr, _, _, _ = K.prepare(grasp.positions, grasp.normals, grasp.models, grasp.mu,
-                                      grasp.fmin, grasp.fmax, grasp.weights, grasp.torsion,
-                                      grasp.reference_point, grasp.external_wrench)
+    geo, GrT, wr, _, _, _ = K.prepare(grasp.record, grasp.models)
     m, r = GrT.shape
     work = K.make_work(grasp.n_contacts, m)
     A = work[21]
