@@ -5,16 +5,20 @@ Run ``python -m gfobench.benchmarks.speed [--repeats R] [--batch N] [--batch-rep
 [--json FILE]``.
 
 * Single solves: the median wall time of the whole call
-  ``get("barrier:newton").solve(grasp)`` on a freshly built Grasp (cold: a new object per
-  repeat, nothing cached across grasps; building it is not timed), against Clarabel's own
-  ``solver_stats.solve_time`` on the same barrier problem through CVXPY
-  (``barrier:clarabel``: V_0 in conic form with ``power(z, −2)`` of slacks scaled by
-  min fmin) — its median over the repeats, the model built once per structure — and
-  ``barrier:clarabel-direct`` beside it. Instances: the two-disk hand (rest, w1, w2) and
-  feasible random sphere grasps n = 2 … 256 at half their largest feasible load (the
-  load-ratio member ``<sphere>-lr0.5``; the first seed whose base is strictly feasible at
-  rest). The time per Newton step is the solve time over its iterations; its log-log slope
-  in n is fitted from 16 to 256.
+  ``get("barrier:newton").solve(grasp)`` on freshly built Grasps solved one after another
+  (cold in software: a new object per repeat, nothing cached across grasps; building it
+  is not timed), against Clarabel's own ``solver_stats.solve_time`` on the same barrier
+  problem through CVXPY (``barrier:clarabel``: V_0 in conic form with ``power(z, −2)`` of
+  slacks scaled by min fmin) — its median over the repeats, the model built once per
+  structure — and ``barrier:clarabel-direct`` beside it. A second column times
+  ``barrier:newton`` with the CPU's caches cold too: each repeat one fresh Grasp through
+  ``barrier:newton`` and then both Clarabel solvers, whose work evicts our code and data
+  (a call of ≈ 13 µs then takes ≈ 2× longer; Clarabel's ≈ 0.2 ms do not move), as in a
+  control loop that runs other code between solves. Instances: the two-disk hand (rest,
+  w1, w2) and feasible random sphere grasps n = 2 … 256 at half their largest feasible load
+  (the load-ratio member ``<sphere>-lr0.5``; the first seed whose base is strictly
+  feasible at rest). The time per Newton step is the (consecutive) solve time over its
+  iterations; its log-log slope in n is fitted from 16 to 256.
 * Tracking: the median time of one update of each law along w1 at 1 ms (a compiled call
   timed from Python), against one warm-started OSQP solve of the pyramid QP of the same
   grasp through OSQP's own API (``update`` of the bounds for the new wrench, then
@@ -44,35 +48,47 @@ from gfobench.solvers.tracking import track
 SIZES = (2, 4, 8, 16, 32, 64, 128, 256)
 
 
-def newton_time(build, repeats: int) -> tuple[float, int]:
-    """Median wall time [s] of ``barrier:newton``'s whole ``solve`` on a fresh Grasp from
-    ``build()`` each time, and its iterations."""
-    solver = get("barrier:newton")
-    solver.solve(build())
-    times, iterations = [], 0
-    for _ in range(repeats):
-        grasp = build()
+def side_by_side(build, repeats: int) -> dict:
+    """``barrier:newton`` beside Clarabel on fresh Grasps from ``build()``, in two regimes.
+
+    * consecutive: ``repeats`` fresh Grasps solved one after another (the wall time of the
+      whole ``solve``), the issue's measure — nothing cached across grasps in software;
+      the CPU's caches hold the solver's code and data from the previous call;
+    * interleaved: each repeat one fresh Grasp through ``barrier:newton`` (timed the same
+      way), then ``barrier:clarabel`` and ``barrier:clarabel-direct`` (their own
+      ``Result.solve_time_s``), so the CPU's caches are cold for every solve.
+
+    Returns the medians [s] (``newton_s``, ``newton_cold_s``, and per Clarabel id, None
+    for a backend not installed or not ``optimal``) and ``barrier:newton``'s iterations.
+    """
+    newton = get("barrier:newton")
+    others = {i: get(i) for i in ("barrier:clarabel", "barrier:clarabel-direct")
+              if i in available()}
+    for solver in (newton, *others.values()):
+        solver.solve(build())
+
+    def timed(grasp) -> tuple[float, int]:
         start = time.perf_counter()
-        result = solver.solve(grasp)
-        times.append(time.perf_counter() - start)
+        result = newton.solve(grasp)
+        elapsed = time.perf_counter() - start
         assert result.status == "optimal", result.info
-        iterations = result.iterations
-    return float(np.median(times)), iterations
+        return elapsed, result.iterations
 
-
-def backend_time(solver_id: str, build, repeats: int) -> float | None:
-    """Median of a backend's own solve time [s] (``Result.solve_time_s``), or None."""
-    if solver_id not in available():
-        return None
-    solver = get(solver_id)
-    solver.solve(build())
-    times = []
+    consecutive = [timed(build())[0] for _ in range(repeats)]
+    cold, times = [], {i: [] for i in others}
+    failed: set[str] = set()
     for _ in range(repeats):
-        result = solver.solve(build())
-        if result.status != "optimal":
-            return None
-        times.append(result.solve_time_s)
-    return float(np.median(times))
+        elapsed, iterations = timed(build())
+        cold.append(elapsed)
+        for i, solver in others.items():
+            result = solver.solve(build())
+            times[i].append(result.solve_time_s)
+            if result.status != "optimal":
+                failed.add(i)
+    medians = {i: float(np.median(times[i])) if i in times and i not in failed else None
+               for i in ("barrier:clarabel", "barrier:clarabel-direct")}
+    return medians | {"newton_s": float(np.median(consecutive)),
+                      "newton_cold_s": float(np.median(cold)), "iterations": iterations}
 
 
 def sphere_member(n: int) -> str:
@@ -100,13 +116,16 @@ def single_solves(repeats: int) -> list[dict]:
         cases.append((name, lambda name=name: load_ratio.build(name), n))
     rows = []
     for name, build, n in cases:
-        ours, iterations = newton_time(build, repeats)
-        clarabel = backend_time("barrier:clarabel", build, repeats)
-        direct = backend_time("barrier:clarabel-direct", build, repeats)
-        rows.append({"instance": name, "n": n, "newton_s": ours, "iterations": iterations,
-                     "per_step_s": ours / max(iterations, 1), "clarabel_s": clarabel,
-                     "clarabel_direct_s": direct,
-                     "ratio": None if clarabel is None else clarabel / ours})
+        measured = side_by_side(build, repeats)
+        ours, cold = measured["newton_s"], measured["newton_cold_s"]
+        iterations = measured["iterations"]
+        clarabel = measured["barrier:clarabel"]
+        rows.append({"instance": name, "n": n, "newton_s": ours, "newton_cold_s": cold,
+                     "iterations": iterations, "per_step_s": ours / max(iterations, 1),
+                     "clarabel_s": clarabel,
+                     "clarabel_direct_s": measured["barrier:clarabel-direct"],
+                     "ratio": None if clarabel is None else clarabel / ours,
+                     "ratio_cold": None if clarabel is None else clarabel / cold})
     return rows
 
 
@@ -204,12 +223,14 @@ def _ms(seconds: float | None) -> str:
 def report(rows: list[dict], slope: float, tracking: dict, batch: dict) -> str:
     """The figures as a plain-text table."""
     lines = ["single solves [ms]          n  newton  iters  per step   clarabel   direct"
-             "   clarabel/newton"]
+             "   clarabel/newton   cold caches: newton  ratio"]
     for r in rows:
         ratio = "—" if r["ratio"] is None else f"{r['ratio']:8.1f}×"
+        cold = "—" if r["ratio_cold"] is None else f"{r['ratio_cold']:6.1f}×"
         lines.append(f"{r['instance']:<24}{r['n']:>5}{_ms(r['newton_s'])}{r['iterations']:>6}"
                      f"{_ms(r['per_step_s'])}{_ms(r['clarabel_s'])}"
-                     f"{_ms(r['clarabel_direct_s'])}   {ratio}")
+                     f"{_ms(r['clarabel_direct_s'])}   {ratio}        "
+                     f"{_ms(r['newton_cold_s'])}  {cold}")
     lines.append(f"time per Newton step: log-log slope {slope:.2f} (n = 16 … 256)")
     lines.append(f"tracking update [µs]: predictor {tracking['predictor'] * 1e6:.1f}, paper "
                  f"{tracking['paper'] * 1e6:.1f}; OSQP update+solve "

@@ -377,7 +377,8 @@ def test_the_speed_script_runs_and_reports_every_figure(tmp_path):
     figures = json.loads(out.read_text())
     assert [row["instance"] for row in figures["single"]][:3] == [
         "twodisk-rest", "twodisk-w1", "twodisk-w2"]
-    assert all(row["ratio"] > 0 and row["iterations"] > 0 for row in figures["single"])
+    assert all(row["ratio"] > 0 and row["ratio_cold"] > 0 and row["iterations"] > 0
+               for row in figures["single"])
     batch = figures["batch"]
     assert batch["count"] == batch["optimal"] == batch["checker_passed"] == 50
     assert batch["agree"] and batch["repeats"] == 2
