@@ -446,31 +446,27 @@ def contact_quantities(grasp: Grasp, forces: np.ndarray) -> tuple[np.ndarray, np
 
 
 def tracking_series(unit: Unit, grasp: Grasp, times: np.ndarray, wrenches: np.ndarray,
-                    tracked, exact_forces: np.ndarray) -> dict[str, list]:
-    """The columnar ``series`` of a tracking unit's journal record (``docs/runs.md``)."""
-    n, T = grasp.n_contacts, len(times)
+                    tracked, exact_forces: np.ndarray) -> dict:
+    """The compact ``series`` of a tracking unit's journal record (``docs/runs.md``): what
+    is the same on every row once, each per-sample column once, each per-contact column
+    sample-major (T·n values); :func:`gfobench.benchmarks.store.series_frame` expands it
+    into the long-form ``tracking`` table."""
+    from .store import finite_floats
+
     normal, norm = contact_quantities(grasp, np.asarray(tracked.forces, dtype=float))
     exact_normal, exact_norm = contact_quantities(grasp, exact_forces)
-    per_sample = {
+    samples = {
         "time": times, **{f"wrench_{k}": wrenches[:, k] for k in range(6)},
         "grad_norm": tracked.grad_norm, "update_time_s": tracked.update_time_s,
-        "zeta": np.full(T, np.nan) if tracked.zeta is None else tracked.zeta,
+        "zeta": np.full(len(times), np.nan) if tracked.zeta is None else tracked.zeta,
         "squeeze": normal.mean(axis=1), "exact_squeeze": exact_normal.mean(axis=1),
     }
-    columns = {name: np.repeat(np.asarray(v, dtype=float), n) for name, v in per_sample.items()}
-    columns.update(contact=np.tile(np.arange(n), T), normal_force=normal.ravel(),
-                   force_norm=norm.ravel(), exact_normal_force=exact_normal.ravel(),
-                   exact_force_norm=exact_norm.ravel())
-    series: dict[str, list] = {"unit": [unit.key] * (n * T),
-                               "instance": [unit.meta["instance"]] * (n * T),
-                               "profile": [unit.profile] * (n * T), "dt": [unit.dt] * (n * T),
-                               "law": [unit.law] * (n * T)}
-    for name, values in columns.items():
-        if values.dtype.kind == "f":
-            series[name] = [v if np.isfinite(v) else None for v in values.tolist()]
-        else:
-            series[name] = values.tolist()
-    return series
+    per_contact = {"normal_force": normal, "force_norm": norm,
+                   "exact_normal_force": exact_normal, "exact_force_norm": exact_norm}
+    return {"instance": unit.meta["instance"], "profile": unit.profile, "dt": unit.dt,
+            "law": unit.law, "contacts": grasp.n_contacts,
+            "samples": {name: finite_floats(v) for name, v in samples.items()},
+            "per_contact": {name: finite_floats(v) for name, v in per_contact.items()}}
 
 
 def _run_tracking(unit: Unit, conn: Connection, state: _WorkerState) -> None:

@@ -15,6 +15,7 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
 JOURNAL = "journal.jsonl"
@@ -66,6 +67,28 @@ def finite_or_none(value):
         return None
     value = float(value)
     return value if math.isfinite(value) else None
+
+
+def finite_floats(values) -> list:
+    """``values`` flattened (C order) to a list of floats, None for NaN and ±inf."""
+    return [v if math.isfinite(v) else None
+            for v in np.asarray(values, dtype=float).ravel().tolist()]
+
+
+def series_frame(unit: str, series: dict) -> pd.DataFrame:
+    """The long-form ``tracking`` rows (one per sample and contact) of a tracking unit's
+    journal ``series`` (``docs/runs.md``). Older journals hold the long-form columns
+    themselves (no ``samples`` key); they are read as they are."""
+    if "samples" not in series:
+        return pd.DataFrame(series)
+    n = int(series["contacts"])
+    samples = len(series["samples"]["time"])
+    columns = {name: np.repeat(np.array(v, dtype=float), n)
+               for name, v in series["samples"].items()}
+    columns |= {name: np.array(v, dtype=float) for name, v in series["per_contact"].items()}
+    columns["contact"] = np.tile(np.arange(n), samples)
+    constants = {name: series[name] for name in ("instance", "profile", "dt", "law")}
+    return pd.DataFrame(columns).assign(unit=unit, **constants)
 
 
 class Journal:
@@ -174,8 +197,8 @@ def tables(records: list[dict]) -> dict[str, pd.DataFrame]:
                      "contact": contact, "component": component, "value": value}
                     for component, value in enumerate(values)
                 )
-        elif record["kind"] == "tracking":
-            series.append(pd.DataFrame(record["series"]))
+        elif record["kind"] == "tracking" and record["series"] is not None:
+            series.append(series_frame(record["unit"], record["series"]))
     for row in truth_rows:
         row.update(label=truth_label(row), label_source=row["solver"],
                    truth_objective=row["objective"])

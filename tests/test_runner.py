@@ -251,7 +251,8 @@ def test_tracking_series_columns():
                               update_time_s=np.array([1e-5, 2e-5]), zeta=np.array([0.0, 2.0]))
     exact = np.array([[7.3807, 0.0, 0.0, -7.3807, 0.0, 0.0], np.full(6, np.nan)])
     series = runner.tracking_series(unit, grasp, times, wrenches, tracked, exact)
-    df = store.frame(pd.DataFrame(series), store.TRACKING_COLUMNS)
+    assert len(series["samples"]["time"]) == 2 and len(series["per_contact"]["normal_force"]) == 4
+    df = store.frame(store.series_frame(unit.key, series), store.TRACKING_COLUMNS)
     assert len(df) == 4
     assert df["contact"].tolist() == [0, 1, 0, 1]
     assert df["normal_force"].tolist() == [7.0, 7.0, 8.0, 6.0]
@@ -263,6 +264,7 @@ def test_tracking_series_columns():
     assert df["wrench_2"].tolist() == [0.0, 0.0, -10.0, -10.0]
     assert df["zeta"].tolist() == [0.0, 0.0, 2.0, 2.0]
     assert set(df["law"]) == {"paper"} and set(df["dt"]) == {0.05}
+    assert set(df["unit"]) == {unit.key} and set(df["instance"]) == {"twodisk-rest"}
 
 
 def test_a_tracking_unit_runs_in_a_worker(tmp_path):

@@ -125,13 +125,28 @@ def test_tables_fill_labels_from_truth_and_expand_forces():
 
 
 def test_tables_take_tracking_series_and_skip_failed_units():
-    series = {name: [1.0, 2.0] for name in store.TRACKING_COLUMNS}
-    series.update(unit=["u", "u"], instance=["twodisk-rest"] * 2, profile=["w1"] * 2,
-                  law=["paper"] * 2, contact=[0, 1], zeta=[None, 0.5])
+    series = {"instance": "twodisk-rest", "profile": "w1", "dt": 0.05, "law": "paper",
+              "contacts": 2,
+              "samples": {name: [1.0, 2.0] for name in ("time", "grad_norm", "squeeze")}
+              | {"zeta": [None, 0.5]},
+              "per_contact": {"normal_force": [7.0, 7.5, 8.0, 8.5]}}
     records = [record("tracking", [], series=series),
                {**record("tracking", [], series=None), "error": "killed"}]
     tracking = store.tables(records)["tracking"]
-    assert len(tracking) == 2
+    assert len(tracking) == 4
+    assert tracking["contact"].tolist() == [0, 1, 0, 1]
+    assert tracking["time"].tolist() == [1.0, 1.0, 2.0, 2.0]
+    assert tracking["normal_force"].tolist() == [7.0, 7.5, 8.0, 8.5]
+    assert tracking["zeta"].isna().tolist() == [True, True, False, False]
+    assert set(tracking["law"]) == {"paper"} and set(tracking["dt"]) == {0.05}
+    assert tracking["force_norm"].isna().all()
+
+
+def test_tables_read_the_long_form_series_of_older_journals():
+    series = {name: [1.0, 2.0] for name in store.TRACKING_COLUMNS}
+    series.update(unit=["u", "u"], instance=["twodisk-rest"] * 2, profile=["w1"] * 2,
+                  law=["paper"] * 2, contact=[0, 1], zeta=[None, 0.5])
+    tracking = store.tables([record("tracking", [], series=series)])["tracking"]
     assert tracking["contact"].tolist() == [0, 1]
     assert pd.isna(tracking["zeta"].iloc[0]) and tracking["zeta"].iloc[1] == 0.5
 
