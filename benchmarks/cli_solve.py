@@ -30,18 +30,10 @@ from .cli_common import help_text, refuse
 SOLVE_KEYS = (
     "instance", "solver", "status", "forces", "barrier_cost", "min_margin",
     "equilibrium_residual", "objective", "iterations", "setup_time_s", "solve_time_s",
-    "certificate_verified", "checker_passed", "file",
+    "certificate_verified", "checker_passed", "file", "info",
 )
 #: console width when the output is a pipe or a file
 PIPE_WIDTH = 160
-
-
-def _finite(value) -> float | None:
-    """``value`` as a float, or None when it is missing or not finite (JSON has no NaN)."""
-    if value is None:
-        return None
-    value = float(value)
-    return value if math.isfinite(value) else None
 
 
 def solver_rows() -> list[dict]:
@@ -95,23 +87,29 @@ def solve_record(grasp, result, report, file: str) -> dict:
     """The ``solve --json`` object of one instance (keys :data:`SOLVE_KEYS`).
 
     ``barrier_cost``, ``min_margin`` and ``equilibrium_residual`` are the checker's, at the
-    forces (null without forces, and ``barrier_cost`` null where V_0 is infinite)."""
+    forces (null without forces, and ``barrier_cost`` null where V_0 is infinite). ``info``
+    is the result's: the profile (``settings``), the solver's ``options`` and what the
+    solver reports (``barrier:newton``: κ, reductions, the Proposition that decided, the
+    warm start; a backend: its raw status and options)."""
+    from .store import finite_or_none, json_safe
+
     has_forces = result.forces is not None
     return {
         "instance": grasp.name,
         "solver": result.solver,
         "status": result.status,
         "forces": grasp.contact_forces(result.forces) if has_forces else None,
-        "barrier_cost": _finite(report.barrier_cost) if has_forces else None,
-        "min_margin": _finite(report.min_margin) if has_forces else None,
-        "equilibrium_residual": _finite(report.equilibrium_residual) if has_forces else None,
-        "objective": _finite(result.objective),
+        "barrier_cost": finite_or_none(report.barrier_cost) if has_forces else None,
+        "min_margin": finite_or_none(report.min_margin) if has_forces else None,
+        "equilibrium_residual": finite_or_none(report.equilibrium_residual) if has_forces else None,
+        "objective": finite_or_none(result.objective),
         "iterations": result.iterations,
         "setup_time_s": float(result.setup_time_s),
         "solve_time_s": float(result.solve_time_s),
         "certificate_verified": report.certificate_verified,
         "checker_passed": bool(report.passed) if has_forces else None,
         "file": file,
+        "info": json_safe(result.info),
     }
 
 
@@ -177,9 +175,10 @@ def solve(
 ) -> None:
     """Solve grasp files with one solver and judge every result with the checker.
 
-    Prints a table, or with --json one JSON object per instance (JSON Lines). Exit 0
-    when every instance is solved or shown infeasible, 1 on a solver failure, 2 on bad
-    input."""
+    Prints a table, or with --json one JSON object per instance (JSON Lines). The solver
+    is first warmed up, untimed, on small built-in instances, so the times shown leave
+    out imports and JIT compilation. Exit 0 when every instance is solved or shown
+    infeasible, 1 on a solver failure, 2 on bad input."""
     from gfobench.problems import io
     from gfobench.problems.check import check
     from gfobench.solvers import PROFILES, UnknownSolver, available, get
@@ -210,6 +209,9 @@ def solve(
         grasps.append((path, grasp))
     if faults:
         refuse(faults)
+    from .runner import warm_up
+
+    warm_up(instance, settings, time_limit)
     records = []
     for path, grasp in grasps:
         result = instance.solve(grasp, settings, time_limit=time_limit)

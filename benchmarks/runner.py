@@ -390,10 +390,19 @@ def solve_row(grasp: Grasp, result, settings: str, repeat: int, warm: bool) -> d
     }
 
 
+def warm_up(solver, settings: str, time_limit: float | None = None) -> None:
+    """Solve :data:`WARMUP_INSTANCES` (those ``solver`` supports) once, untimed, and judge
+    them with the checker, so that imports, caches and every JIT path of the solver and
+    of the checker are warm before anything is timed."""
+    from .load_ratio import build
+
+    for grasp in filter(solver.supports, map(build, WARMUP_INSTANCES)):
+        solve_row(grasp, solver.solve(grasp, settings, time_limit=time_limit), settings, 0,
+                  False)
+
+
 def _run_solve(unit: Unit, conn: Connection, state: _WorkerState) -> None:
     from gfobench.solvers import get
-
-    from .load_ratio import build
 
     grasp = state.grasp(unit)
     if unit.solver not in state.solvers:
@@ -401,9 +410,7 @@ def _run_solve(unit: Unit, conn: Connection, state: _WorkerState) -> None:
     solver = state.solvers[unit.solver]
     if unit.solver not in state.warmed:
         conn.send(("begin", f"warm-up of {unit.solver}", WARMUP_LIMIT_S))
-        for warmup in filter(solver.supports, map(build, WARMUP_INSTANCES)):
-            result = solver.solve(warmup, settings=unit.settings, time_limit=unit.time_limit)
-            solve_row(warmup, result, unit.settings, 0, False)  # the checker's JIT too
+        warm_up(solver, unit.settings, unit.time_limit)
         state.warmed.add(unit.solver)
     first = None
     schedule = unit.schedule()

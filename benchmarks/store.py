@@ -75,6 +75,24 @@ def finite_floats(values) -> list:
             for v in np.asarray(values, dtype=float).ravel().tolist()]
 
 
+def json_safe(value):
+    """``value`` made JSON-safe: dicts and sequences element by element, numpy scalars as
+    Python numbers, NaN and ±inf as None (JSON has neither), anything else as its str."""
+    if isinstance(value, dict):
+        return {str(k): json_safe(v) for k, v in value.items()}
+    if isinstance(value, list | tuple | np.ndarray):
+        return [json_safe(v) for v in value]
+    if value is None or isinstance(value, bool | str):
+        return value
+    if isinstance(value, np.bool_):
+        return bool(value)
+    if isinstance(value, int | np.integer):
+        return int(value)
+    if isinstance(value, float | np.floating):
+        return finite_or_none(value)
+    return str(value)
+
+
 def series_frame(unit: str, series: dict) -> pd.DataFrame:
     """The long-form ``tracking`` rows (one per sample and contact) of a tracking unit's
     journal ``series`` (``docs/runs.md``). Older journals hold the long-form columns

@@ -300,12 +300,18 @@ def test_solve_command_reports_the_oracle_optimum(tmp_path):
     path = tmp_path / "twodisk-rest.json"
     save(grasp, path)
     run = CliRunner().invoke(cli.app, ["solve", str(path), "--solver", "barrier:newton",
-                                       "--json"])
+                                       "--settings", "high", "--json"])
     assert run.exit_code == 0, run.output
     record = json.loads(run.output.strip().splitlines()[-1])
     assert record["status"] == "optimal" and record["solver"] == "barrier:newton"
     assert record["barrier_cost"] == pytest.approx(optimum.V, rel=V_TOL)
-    assert np.allclose(np.ravel(record["forces"]), optimum.t, atol=1e-6)
+    assert np.allclose(np.ravel(record["forces"]), optimum.t, atol=1e-9)
+    info = record["info"]
+    assert info["settings"] == "high" and info["warm_start"] is False
+    assert info["options"] == {"kappa_rel": 0.01, "m": 10.0, "max_reductions": 4,
+                               "max_iterations": 200, "safety": 10.0}
+    assert info["kappa"] == pytest.approx(0.01 * float(np.min(grasp.fmin)))
+    assert info["proposition"] == 2 and info["reductions"] == 0
 
 
 # -- the two Newton steps ---------------------------------------------------------------------

@@ -142,6 +142,15 @@ def test_tables_take_tracking_series_and_skip_failed_units():
     assert tracking["force_norm"].isna().all()
 
 
+def test_json_safe_turns_numpy_and_non_finite_values_into_json():
+    value = {"a": np.float64(1.5), "b": np.int64(3), "c": np.bool_(True), "d": float("nan"),
+             "e": np.array([1.0, np.inf]), "f": (None, "x"), 7: {"g": object}}
+    safe = store.json_safe(value)
+    assert json.loads(json.dumps(safe, allow_nan=False)) == {
+        "a": 1.5, "b": 3, "c": True, "d": None, "e": [1.0, None], "f": [None, "x"],
+        "7": {"g": "<class 'object'>"}}
+
+
 def test_tables_read_the_long_form_series_of_older_journals():
     series = {name: [1.0, 2.0] for name in store.TRACKING_COLUMNS}
     series.update(unit=["u", "u"], instance=["twodisk-rest"] * 2, profile=["w1"] * 2,
