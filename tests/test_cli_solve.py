@@ -167,6 +167,31 @@ def test_a_timeout_exits_1(files):
     assert statuses[0] == "timeout"
 
 
+def test_the_solver_is_warmed_up_before_anything_is_timed(files, monkeypatch):
+    from gfobench.benchmarks import runner as run_module
+    from gfobench.solvers.base import Solver
+
+    calls = []
+    warm_up, solve = run_module.warm_up, Solver.solve
+
+    def spied_warm_up(solver, settings, time_limit):
+        calls.append(("warm-up", solver.id, settings))
+        warm_up(solver, settings, time_limit)
+
+    def spied_solve(self, grasp, *args, **kwargs):
+        calls.append(("solve", grasp.name))
+        return solve(self, grasp, *args, **kwargs)
+
+    monkeypatch.setattr(run_module, "warm_up", spied_warm_up)
+    monkeypatch.setattr(Solver, "solve", spied_solve)
+    result = runner.invoke(app, ["solve", str(files["fivefinger"]), "--solver",
+                                 "barrier:newton", "--settings", "low", "--json"])
+    assert result.exit_code == 0, result.output
+    assert calls[0] == ("warm-up", "barrier:newton", "low")
+    assert [c[1] for c in calls[1:]] == ["twodisk-rest", "twodisk-soft", "twodisk-rest-lr2",
+                                         "fivefinger"]
+
+
 def test_the_console_script_solves_a_file(files):
     script = os.path.join(os.path.dirname(sys.executable), "gfobench")
     done = subprocess.run([script, "solve", str(files["fivefinger"]), "--solver",
