@@ -1,9 +1,10 @@
 """The ``run`` and ``check`` commands (``docs/runs.md``).
 
-``run`` plans a suite's units (:mod:`.runner`), skips those already in the run folder's
-journal, runs the rest under the chosen executor with a progress bar, writes the tables and
-``run.json`` (:mod:`.store`) and prints a summary per solver (:mod:`.metrics`). ``check``
-compares a run's verdicts and optima with a baseline (:mod:`.regression`).
+``run`` plans a suite's units (:mod:`.plan`), skips those already in the run folder's
+journal, runs the rest under the chosen executor (:mod:`.runner`) with a progress bar,
+writes the tables and ``run.json`` (:mod:`.store`) and prints a summary per solver
+(:mod:`.metrics`). ``check`` compares a run's verdicts and optima with a baseline
+(:mod:`.regression`).
 """
 
 from __future__ import annotations
@@ -155,12 +156,14 @@ def run(
     """
     from . import runner, store
     from .environment import environment
+    from .plan import PlanError, Request
+    from .plan import plan as make_plan
     from .suites import SUITES
 
     if suite not in SUITES:
         refuse([f"--suite: {suite!r}: must be one of {', '.join(SUITES)}"])
-    request = runner.Request(suite, _split(solvers), _split(instances), family,
-                             _split(settings), repeats, time_limit)
+    request = Request(suite, _split(solvers), _split(instances), family,
+                      _split(settings), repeats, time_limit)
     run_dir = out or RUNS / f"{suite}-{datetime.now().strftime('%Y%m%d-%H%M%S')}"
     meta = store.read_run_json(run_dir) if (run_dir / store.RUN_JSON).exists() else {}
     faults = _resume_faults(meta, request.options(), run_dir) if meta else []
@@ -169,8 +172,8 @@ def run(
     run_id = meta.get("run_id", run_dir.name)
     try:
         executor = runner.parse_executor(jobs, dask)
-        plan = runner.plan(SUITES[suite], request, run_id)
-    except runner.PlanError as error:
+        plan = make_plan(SUITES[suite], request, run_id)
+    except PlanError as error:
         refuse(error.faults)
     run_dir.mkdir(parents=True, exist_ok=True)
     journal = store.Journal(run_dir / store.JOURNAL)

@@ -209,7 +209,7 @@ def solve(
         grasps.append((path, grasp))
     if faults:
         refuse(faults)
-    from .runner import warm_up
+    from .worker import warm_up
 
     warm_up(instance, settings, time_limit)
     records = []

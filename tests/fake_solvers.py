@@ -14,7 +14,7 @@ import time
 
 from gfobench.solvers.base import Result, Solver
 
-#: the runner's warm-up instances (``runner.WARMUP_INSTANCES``; not imported: the registry
+#: the runner's warm-up instances (``worker.WARMUP_INSTANCES``; not imported: the registry
 #: imports this module while ``gfobench.solvers`` is being imported)
 WARMUP_INSTANCES = ("twodisk-rest", "twodisk-soft", "twodisk-rest-lr2")
 

@@ -168,11 +168,11 @@ def test_a_timeout_exits_1(files):
 
 
 def test_the_solver_is_warmed_up_before_anything_is_timed(files, monkeypatch):
-    from gfobench.benchmarks import runner as run_module
+    from gfobench.benchmarks import worker
     from gfobench.solvers.base import Solver
 
     calls = []
-    warm_up, solve = run_module.warm_up, Solver.solve
+    warm_up, solve = worker.warm_up, Solver.solve
 
     def spied_warm_up(solver, settings, time_limit):
         calls.append(("warm-up", solver.id, settings))
@@ -182,7 +182,7 @@ def test_the_solver_is_warmed_up_before_anything_is_timed(files, monkeypatch):
         calls.append(("solve", grasp.name))
         return solve(self, grasp, *args, **kwargs)
 
-    monkeypatch.setattr(run_module, "warm_up", spied_warm_up)
+    monkeypatch.setattr(worker, "warm_up", spied_warm_up)
     monkeypatch.setattr(Solver, "solve", spied_solve)
     result = runner.invoke(app, ["solve", str(files["fivefinger"]), "--solver",
                                  "barrier:newton", "--settings", "low", "--json"])

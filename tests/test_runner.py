@@ -23,7 +23,8 @@ import pandas as pd
 import pytest
 from typer.testing import CliRunner
 
-from gfobench.benchmarks import runner, store, suites
+from gfobench.benchmarks import plan as planning
+from gfobench.benchmarks import runner, store, suites, worker
 from gfobench.benchmarks.cli import app
 from gfobench.solvers import registry
 
@@ -181,10 +182,10 @@ def test_plan_merges_sections_and_lists_unsupported(fakes):
         suites.Section("agreement", ("fivefinger-lr0.5", "twodisk-soft")),
         suites.Section("perf", ("fivefinger-lr0.5",), repeats=3, warm=True),
     ))
-    request = runner.Request("t", solvers=(STEADY, "pyramid-qp:osqp"))
-    plan = runner.plan(suite, request, "rid")
+    request = planning.Request("t", solvers=(STEADY, "pyramid-qp:osqp"))
+    plan = planning.plan(suite, request, "rid")
     units = {u.key: u for u in plan.units}
-    unit = units[runner.solve_key("fivefinger-lr0.5", STEADY, "default")]
+    unit = units[planning.solve_key("fivefinger-lr0.5", STEADY, "default")]
     assert (unit.repeats, unit.warm) == (3, True)
     assert unit.schedule() == [(0, False), (1, False), (2, False), (0, True), (1, True),
                                (2, True)]
@@ -192,19 +193,19 @@ def test_plan_merges_sections_and_lists_unsupported(fakes):
     assert unit.meta["label"] == "feasible" and unit.meta["ratio"] == 0.5
     assert unit.meta["family"] == "builtin" and unit.meta["base"] == "fivefinger"
     assert ("twodisk-soft", "pyramid-qp:osqp") in plan.unsupported
-    assert runner.truth_key("twodisk-soft") in units
-    assert runner.truth_key("fivefinger-lr0.5") not in units
+    assert planning.truth_key("twodisk-soft") in units
+    assert planning.truth_key("fivefinger-lr0.5") not in units
     assert plan.solvers[STEADY] == "test"
 
 
 def test_plan_narrows_and_widens():
     suite = suites.SUITES["smoke"]
-    plan = runner.plan(suite, runner.Request("smoke", solvers=("margin:clarabel",),
+    plan = planning.plan(suite, planning.Request("smoke", solvers=("margin:clarabel",),
                                              instances=("twodisk-rest", "sphere-n4-s2")), "r")
     solves = {u.meta["instance"]: u.meta["sections"] for u in plan.units if u.kind == "solve"}
     assert solves == {"twodisk-rest": "paper;perf", "sphere-n4-s2": "agreement"}
     assert not [u for u in plan.units if u.kind == "tracking"]
-    family = runner.plan(suite, runner.Request("smoke", solvers=("margin:clarabel",),
+    family = planning.plan(suite, planning.Request("smoke", solvers=("margin:clarabel",),
                                                family="sphere"), "r")
     names = {u.meta["instance"] for u in family.units}
     assert names and all(n.startswith("sphere-") for n in names)
@@ -213,7 +214,7 @@ def test_plan_narrows_and_widens():
 def test_fake_solvers_know_the_warm_up_instances(fakes):
     import fake_solvers
 
-    assert fake_solvers.WARMUP_INSTANCES == runner.WARMUP_INSTANCES
+    assert fake_solvers.WARMUP_INSTANCES == worker.WARMUP_INSTANCES
 
 
 def test_suites_are_well_formed():
@@ -241,8 +242,8 @@ def test_tracking_series_columns():
     from gfobench.benchmarks import load_ratio
 
     grasp = load_ratio.build("twodisk-rest")
-    unit = runner.Unit("tracking|w1|0.05|paper", "tracking", "twodisk-rest", profile="w1", dt=0.05,
-                       law="paper", meta={"instance": "twodisk-rest"})
+    unit = planning.Unit("tracking|w1|0.05|paper", "tracking", "twodisk-rest", profile="w1",
+                         dt=0.05, law="paper", meta={"instance": "twodisk-rest"})
     times = np.array([0.0, 0.05])
     wrenches = np.zeros((2, 6))
     wrenches[1, 2] = -10.0
@@ -250,7 +251,7 @@ def test_tracking_series_columns():
     tracked = SimpleNamespace(forces=t, grad_norm=np.array([0.0, 1e-3]),
                               update_time_s=np.array([1e-5, 2e-5]), zeta=np.array([0.0, 2.0]))
     exact = np.array([[7.3807, 0.0, 0.0, -7.3807, 0.0, 0.0], np.full(6, np.nan)])
-    series = runner.tracking_series(unit, grasp, times, wrenches, tracked, exact)
+    series = worker.tracking_series(unit, grasp, times, wrenches, tracked, exact)
     assert len(series["samples"]["time"]) == 2 and len(series["per_contact"]["normal_force"]) == 4
     df = store.frame(store.series_frame(unit.key, series), store.TRACKING_COLUMNS)
     assert len(df) == 4
@@ -270,10 +271,10 @@ def test_tracking_series_columns():
 def test_a_tracking_unit_runs_in_a_worker(tmp_path):
     from gfobench.benchmarks import load_ratio
 
-    grasp = load_ratio.build(runner.TWODISK)
-    unit = runner.Unit(runner.tracking_key("w1", 0.05, "predictor"), "tracking",
-                       runner.TWODISK, profile="w1", dt=0.05, law="predictor",
-                       time_limit=120.0, meta=runner.instance_meta(runner.TWODISK, grasp))
+    grasp = load_ratio.build(planning.TWODISK)
+    unit = planning.Unit(planning.tracking_key("w1", 0.05, "predictor"), "tracking",
+                         planning.TWODISK, profile="w1", dt=0.05, law="predictor",
+                         time_limit=120.0, meta=planning.instance_meta(planning.TWODISK, grasp))
     with runner.Supervisor("t", 1, tmp_path / "workers.log") as supervisor:
         record = supervisor.run(unit)
     assert record["error"] is None and record["rows"] == []

@@ -1,0 +1,283 @@
+"""Work units and the plan of a run.
+
+A :class:`Unit` is one line of a run's journal (``docs/runs.md``): a ``solve`` unit (one
+instance, solver and settings: ``repeats`` cold solves, then as many warm-started ones), a
+``truth`` unit (one ``margin:clarabel`` solve at ``default``) or a ``tracking`` unit (one
+profile × sample time × law). :func:`plan` turns a suite and the command line's narrowing
+into units; :mod:`gfobench.benchmarks.worker` runs them and
+:mod:`gfobench.benchmarks.runner` places the workers.
+"""
+
+from __future__ import annotations
+
+import fnmatch
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+from gfobench.problems import Grasp
+
+from . import suites as S
+
+#: the two-disk hand: tracking units run on it
+TWODISK = "twodisk-rest"
+#: the ground-truth solver and its settings (DESIGN.md)
+TRUTH_SOLVER = "margin:clarabel"
+TRUTH_SETTINGS = "default"
+
+
+class PlanError(ValueError):
+    """Bad options: one line per fault in ``faults``."""
+
+    def __init__(self, faults: list[str]):
+        super().__init__("\n".join(faults))
+        self.faults = faults
+
+
+@dataclass(frozen=True)
+class Unit:
+    """One work unit.
+
+    Attributes
+    ----------
+    key : the journal key (``docs/runs.md``); kind : ``solve``, ``truth`` or ``tracking``.
+    instance : the instance's name (``twodisk-rest`` for tracking units). Workers build
+        it themselves (a grasp that crossed a pipe would hold writeable arrays, a different
+        numba specialization from the one warmed up, compiled inside the timed solve).
+    solver, settings, repeats, warm : what a solve or truth unit runs.
+    profile, dt, law : what a tracking unit runs (dt in s).
+    time_limit : per solve (tracking: for the whole unit) [s].
+    meta : the row columns fixed by the plan (instance, family, sections, …).
+    """
+
+    key: str
+    kind: str
+    instance: str
+    solver: str = ""
+    settings: str = TRUTH_SETTINGS
+    repeats: int = 1
+    warm: bool = False
+    profile: str = ""
+    dt: float = 0.0
+    law: str = ""
+    time_limit: float = 10.0
+    meta: dict = field(default_factory=dict)
+
+    def schedule(self) -> list[tuple[int, bool]]:
+        """(repeat, warm) of each solve, in order: the cold ones, then the warm ones."""
+        cold = [(r, False) for r in range(self.repeats)]
+        return cold + [(r, True) for r in range(self.repeats)] if self.warm else cold
+
+
+def solve_key(instance: str, solver: str, settings: str) -> str:
+    return f"solve|{instance}|{solver}|{settings}"
+
+
+def truth_key(instance: str) -> str:
+    return f"truth|{instance}"
+
+
+def tracking_key(profile: str, dt: float, law: str) -> str:
+    return f"tracking|{profile}|{dt:g}|{law}"
+
+
+@dataclass(frozen=True)
+class Request:
+    """What ``gfobench run`` was asked for (None: the suite's own choice)."""
+
+    suite: str
+    solvers: tuple[str, ...] | None = None
+    instances: tuple[str, ...] | None = None
+    family: str | None = None
+    settings: tuple[str, ...] | None = None
+    repeats: int | None = None
+    time_limit: float | None = None
+
+    def options(self) -> dict:
+        """The options a resumed run must repeat (``run.json`` ``options``)."""
+        return {"suite": self.suite,
+                "solvers": None if self.solvers is None else list(self.solvers),
+                "instances": None if self.instances is None else list(self.instances),
+                "family": self.family,
+                "settings": None if self.settings is None else list(self.settings),
+                "repeats": self.repeats, "time_limit_s": self.time_limit}
+
+
+@dataclass(frozen=True)
+class Plan:
+    """The units of a run, the (instance, solver) pairs not run, the solvers' versions."""
+
+    units: list[Unit]
+    unsupported: list[tuple[str, str]]
+    solvers: dict[str, str | None]
+    time_limit: float
+    notes: list[str]
+
+
+def resolve_solvers(patterns: Sequence[str]) -> tuple[list[str], list[str]]:
+    """Installed solver ids matching ids or shell patterns, in registry order; faults."""
+    from gfobench.solvers import REGISTRY, available
+    from gfobench.solvers.registry import installed
+
+    chosen, faults = [], []
+    for pattern in patterns:
+        matches = [s for s in REGISTRY if fnmatch.fnmatchcase(s, pattern)]
+        found = [s for s in matches if installed(s)]
+        if not matches:
+            faults.append(f"--solvers: {pattern!r}: no such solver; known: {', '.join(REGISTRY)}")
+        elif not found:
+            faults.append(f"--solvers: {pattern!r}: not installed; installed: "
+                          f"{', '.join(available())}")
+        chosen += [s for s in found if s not in chosen]
+    return [s for s in REGISTRY if s in chosen], faults
+
+
+def _sections(suite: S.Suite, request: Request) -> list[tuple[S.Section, list[str]]]:
+    """The suite's sections with their instance names, after ``--instances``."""
+    sections = [(section, S.instance_names(section)) for section in suite.sections]
+    if request.instances is None:
+        return sections
+    wanted = list(dict.fromkeys(request.instances))
+    kept = [(section, [n for n in names if n in wanted]) for section, names in sections]
+    held = {n for _, names in kept for n in names}
+    extra = [n for n in wanted if n not in held]
+    if extra:
+        kept.append((S.Section("agreement", tuple(extra)), extra))
+    return [(section, names) for section, names in kept if names]
+
+
+def instance_meta(name: str, grasp: Grasp) -> dict:
+    """The row columns of an instance: hash, family, base, size, models, ratio, label."""
+    from gfobench.problems import families
+
+    from . import load_ratio
+
+    member = load_ratio.member(name) if load_ratio.is_member_name(name) else None
+    base = member.base if member else name
+    return {
+        "instance": name, "instance_hash": grasp.content_hash,
+        "family": (families.parse_member_name(base)[0] if families.is_member_name(base)
+                   else "builtin"),
+        "base": base, "n_contacts": grasp.n_contacts,
+        "models": ";".join(sorted(grasp.model_names)),
+        "ratio": member.ratio if member else None,
+        "label": member.label if member else None,
+        "label_source": "construction" if member else None,
+    }
+
+
+def _build(names: Sequence[str], faults: list[str]) -> dict[str, Grasp]:
+    from . import load_ratio
+
+    grasps = {}
+    for name in names:
+        try:
+            grasps[name] = load_ratio.build(name)
+        except (KeyError, ValueError) as error:
+            message = error.args[0] if error.args else str(error)
+            faults.append(f"instance {name!r}: {message}")
+    return grasps
+
+
+def _option_faults(request: Request) -> list[str]:
+    from gfobench.solvers import PROFILES
+
+    faults = [f"--settings: {s!r}: must be one of {', '.join(PROFILES)}"
+              for s in request.settings or () if s not in PROFILES]
+    if request.repeats is not None and request.repeats < 1:
+        faults.append(f"--repeats: must be ≥ 1 (got {request.repeats})")
+    if request.time_limit is not None and not request.time_limit > 0:
+        faults.append(f"--time-limit: must be > 0 s (got {request.time_limit})")
+    families = {"builtin", *S.RANDOM_FAMILIES}
+    if request.family is not None and request.family not in families:
+        faults.append(f"--family: {request.family!r}: must be one of "
+                      f"{', '.join(sorted(families))}")
+    return faults
+
+
+def _solve_work(sections, grasps: dict[str, Grasp], chosen: list[str] | None,
+                solvers: dict, request: Request) -> tuple[dict[str, dict], list]:
+    """Solve units as {key: instance, solver, settings, repeats, warm} (sections merged:
+    the most repeats, warm if any section is) and the unsupported (instance, solver)."""
+    work: dict[str, dict] = {}
+    unsupported: list[tuple[str, str]] = []
+    for section, names in sections:
+        ids = chosen if chosen is not None else [
+            s for s in (section.solvers or solvers) if s in solvers]
+        for name in names:
+            for solver_id in ids:
+                if not solvers[solver_id].supports(grasps[name]):
+                    if (name, solver_id) not in unsupported:
+                        unsupported.append((name, solver_id))
+                    continue
+                for settings in request.settings or section.settings:
+                    entry = work.setdefault(solve_key(name, solver_id, settings), {
+                        "instance": name, "solver": solver_id, "settings": settings,
+                        "repeats": 0, "warm": False})
+                    entry["repeats"] = max(entry["repeats"], request.repeats or section.repeats)
+                    entry["warm"] = entry["warm"] or section.warm
+    return work, unsupported
+
+
+def plan(suite: S.Suite, request: Request, run_id: str) -> Plan:
+    """The units of ``suite`` narrowed or widened by ``request`` (PlanError on bad options):
+    tracking units first, then truth units, then solve units, largest instances first."""
+    from gfobench.solvers import REGISTRY, available, get
+    from gfobench.solvers.registry import installed, solver_class
+
+    faults = _option_faults(request)
+    chosen = None
+    if request.solvers is not None:
+        chosen, solver_faults = resolve_solvers(request.solvers)
+        faults += solver_faults
+    sections = _sections(suite, request)
+    names = list(dict.fromkeys(n for _, ns in sections for n in ns))
+    grasps = _build([*names, TWODISK], faults)
+    if faults:
+        raise PlanError(faults)
+    time_limit = request.time_limit or suite.time_limit
+    meta = {name: {"run_id": run_id, **instance_meta(name, grasps[name])} for name in names}
+    if request.family is not None:
+        sections = [(sec, [n for n in ns if meta[n]["family"] == request.family])
+                    for sec, ns in sections]
+    in_sections: dict[str, list[str]] = {}
+    for section, ns in sections:
+        for name in ns:
+            if section.name not in in_sections.setdefault(name, []):
+                in_sections[name].append(section.name)
+    for name, joined in in_sections.items():
+        meta[name]["sections"] = ";".join(joined)
+    solvers = {s: get(s) for s in (chosen if chosen is not None else available())}
+    work, unsupported = _solve_work(sections, grasps, chosen, solvers, request)
+    units: list[Unit] = []
+    if suite.tracking is not None and request.instances is None and request.family is None:
+        tracking_meta = {"run_id": run_id, **instance_meta(TWODISK, grasps[TWODISK])}
+        units += [Unit(tracking_key(p, dt, law), "tracking", TWODISK, profile=p, dt=dt,
+                       law=law, time_limit=suite.tracking_time_limit, meta=tracking_meta)
+                  for p in suite.tracking.profiles for dt in suite.tracking.dts
+                  for law in suite.tracking.laws]
+    notes: list[str] = []
+    truth_names = [n for n in in_sections if meta[n]["label_source"] is None]
+    if truth_names and not installed(TRUTH_SOLVER):
+        notes.append(f"{TRUTH_SOLVER} is not installed: instances without a load ratio "
+                     "have no ground truth")
+    elif truth_names:
+        limit = max(time_limit, suite.time_limit)
+        units += [Unit(truth_key(n), "truth", n, TRUTH_SOLVER, TRUTH_SETTINGS,
+                       time_limit=limit,
+                       meta={**meta[n], **_solver_meta(TRUTH_SOLVER),
+                             "settings": TRUTH_SETTINGS, "time_limit_s": limit})
+                  for n in truth_names]
+    solves = [Unit(key, "solve", e["instance"], e["solver"], e["settings"],
+                   e["repeats"], e["warm"], time_limit=time_limit,
+                   meta={**meta[e["instance"]], **_solver_meta(e["solver"]),
+                         "settings": e["settings"], "time_limit_s": time_limit})
+              for key, e in work.items()]
+    solves.sort(key=lambda u: -u.meta["n_contacts"])
+    used = [*solvers, *([TRUTH_SOLVER] if any(u.kind == "truth" for u in units) else [])]
+    versions = {s: solver_class(s).backend_version(**REGISTRY[s][2]) for s in used}
+    return Plan(units + solves, unsupported, versions, time_limit, notes)
+
+
+def _solver_meta(solver_id: str) -> dict:
+    formulation, backend = solver_id.split(":", 1)
+    return {"solver": solver_id, "formulation": formulation, "backend": backend}

@@ -1,0 +1,225 @@
+"""The worker process: a fresh interpreter that runs units for one supervisor.
+
+:class:`gfobench.benchmarks.runner.Supervisor` starts it (``python -c``, threads pinned to
+1 by :func:`gfobench.benchmarks.environment.worker_env`) with one end of a socket pair.
+The protocol: the worker sends ``("ready", pid)`` once imported; for each
+``("unit", Unit)`` it receives it warms each solver up once, untimed, on
+:data:`WARMUP_INSTANCES`, announces every phase before starting it (``("begin", what,
+time limit [s])``), sends each solve's results row (``("row", row, forces)``) and ends the
+unit with ``("done", series)`` or ``("error", why)``; ``("stop",)`` ends the process.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import signal
+import sys
+import traceback
+from dataclasses import dataclass, field
+from multiprocessing.connection import Connection
+
+import numpy as np
+
+from gfobench.problems import Grasp
+
+from . import suites as S
+from .plan import TRUTH_SETTINGS, Unit
+
+#: the instances every solver is warmed up on (untimed) before its first timed solve of a
+#: worker, those it supports: hard, soft and infeasible, so that the JIT compiles every
+#: kernel path here and not inside a timed solve (a worker killed while compiling never
+#: writes numba's cache)
+WARMUP_INSTANCES = ("twodisk-rest", "twodisk-soft", "twodisk-rest-lr2")
+#: seconds allowed for one warm-up (and, in the supervisor, for a unit's start)
+WARMUP_LIMIT_S = 120.0
+
+
+def _die_with_parent(parent_pid: int) -> None:
+    """Ask Linux to SIGKILL this process when its parent goes (no orphaned hung solves)."""
+    with contextlib.suppress(OSError, AttributeError):
+        import ctypes
+
+        ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGKILL))  # PR_SET_PDEATHSIG
+    if os.getppid() != parent_pid:
+        os._exit(0)
+
+
+@dataclass
+class _WorkerState:
+    warmed: set[str] = field(default_factory=set)
+    solvers: dict = field(default_factory=dict)
+    grasps: dict[str, Grasp] = field(default_factory=dict)
+
+    def grasp(self, unit: Unit) -> Grasp:
+        """The unit's instance, built here once (its hash checked against the plan's)."""
+        from .load_ratio import build
+
+        name = unit.instance
+        if name not in self.grasps:
+            self.grasps[name] = build(name)
+        if self.grasps[name].content_hash != unit.meta["instance_hash"]:
+            raise RuntimeError(f"{name} built differently in the worker than in the plan")
+        return self.grasps[name]
+
+
+def solve_row(grasp: Grasp, result, settings: str, repeat: int, warm: bool) -> dict:
+    """The measured columns of one solve's results row, judged by the checker."""
+    from gfobench.problems.check import check
+
+    from .store import finite_or_none
+
+    report = check(grasp, result.forces, result.certificate, tol=settings)
+    has_forces = result.forces is not None
+    message = result.info.get("message") or result.info.get("raw_status") or ""
+    return {
+        "repeat": repeat, "warm": warm, "status": result.status,
+        "objective": finite_or_none(result.objective),
+        "iterations": finite_or_none(result.iterations),
+        "setup_time_s": finite_or_none(result.setup_time_s),
+        "solve_time_s": finite_or_none(result.solve_time_s),
+        "barrier_cost": finite_or_none(report.barrier_cost) if has_forces else None,
+        "min_margin": finite_or_none(report.min_margin) if has_forces else None,
+        "equilibrium_residual": (finite_or_none(report.equilibrium_residual)
+                                 if has_forces else None),
+        "check_passed": bool(report.passed) if has_forces else False,
+        "certificate_given": result.certificate is not None,
+        "certificate_verified": bool(report.certificate_verified),
+        "message": str(message)[:300],
+    }
+
+
+def warm_up(solver, settings: str, time_limit: float | None = None) -> None:
+    """Solve :data:`WARMUP_INSTANCES` (those ``solver`` supports) once, untimed, and judge
+    them with the checker, so that imports, caches and every JIT path of the solver and
+    of the checker are warm before anything is timed."""
+    from .load_ratio import build
+
+    for grasp in filter(solver.supports, map(build, WARMUP_INSTANCES)):
+        solve_row(grasp, solver.solve(grasp, settings, time_limit=time_limit), settings, 0,
+                  False)
+
+
+def _run_solve(unit: Unit, conn: Connection, state: _WorkerState) -> None:
+    from gfobench.solvers import get
+
+    grasp = state.grasp(unit)
+    if unit.solver not in state.solvers:
+        state.solvers[unit.solver] = get(unit.solver)
+    solver = state.solvers[unit.solver]
+    if unit.solver not in state.warmed:
+        conn.send(("begin", f"warm-up of {unit.solver}", WARMUP_LIMIT_S))
+        warm_up(solver, unit.settings, unit.time_limit)
+        state.warmed.add(unit.solver)
+    first = None
+    schedule = unit.schedule()
+    for index, (repeat, warm) in enumerate(schedule):
+        conn.send(("begin", f"solve {index + 1} of {len(schedule)}", unit.time_limit))
+        result = solver.solve(grasp, unit.settings, warm_start=first if warm else None,
+                              time_limit=unit.time_limit)
+        forces = None
+        if first is None:
+            first = result
+            forces = None if result.forces is None else grasp.contact_forces(result.forces)
+        conn.send(("row", solve_row(grasp, result, unit.settings, repeat, warm), forces))
+    conn.send(("done", None))
+
+
+def contact_quantities(grasp: Grasp, forces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Normal force n_i·p_i and magnitude ‖p_i‖ of every contact at every sample.
+
+    Parameters
+    ----------
+    forces : (T, len(t)) t at T samples [N, N·m] (NaN rows allowed).
+
+    Returns
+    -------
+    normal, norm : (T, n) [N].
+    """
+    from gfobench.problems.contacts import FRICTIONLESS
+
+    T = forces.shape[0]
+    normal, norm = np.empty((T, grasp.n_contacts)), np.empty((T, grasp.n_contacts))
+    for i in range(grasp.n_contacts):
+        o = grasp.offsets[i]
+        if grasp.models[i] == FRICTIONLESS:
+            p = forces[:, o : o + 1] * grasp.normals[i][None, :]
+        else:
+            p = forces[:, o : o + 3]
+        normal[:, i] = p @ grasp.normals[i]
+        norm[:, i] = np.linalg.norm(p, axis=1)
+    return normal, norm
+
+
+def tracking_series(unit: Unit, grasp: Grasp, times: np.ndarray, wrenches: np.ndarray,
+                    tracked, exact_forces: np.ndarray) -> dict:
+    """The compact ``series`` of a tracking unit's journal record (``docs/runs.md``): what
+    is the same on every row once, each per-sample column once, each per-contact column
+    sample-major (T·n values); :func:`gfobench.benchmarks.store.series_frame` expands it
+    into the long-form ``tracking`` table."""
+    from .store import finite_floats
+
+    normal, norm = contact_quantities(grasp, np.asarray(tracked.forces, dtype=float))
+    exact_normal, exact_norm = contact_quantities(grasp, exact_forces)
+    samples = {
+        "time": times, **{f"wrench_{k}": wrenches[:, k] for k in range(6)},
+        "grad_norm": tracked.grad_norm, "update_time_s": tracked.update_time_s,
+        "zeta": np.full(len(times), np.nan) if tracked.zeta is None else tracked.zeta,
+        "squeeze": normal.mean(axis=1), "exact_squeeze": exact_normal.mean(axis=1),
+    }
+    per_contact = {"normal_force": normal, "force_norm": norm,
+                   "exact_normal_force": exact_normal, "exact_force_norm": exact_norm}
+    return {"instance": unit.meta["instance"], "profile": unit.profile, "dt": unit.dt,
+            "law": unit.law, "contacts": grasp.n_contacts,
+            "samples": {name: finite_floats(v) for name, v in samples.items()},
+            "per_contact": {name: finite_floats(v) for name, v in per_contact.items()}}
+
+
+def _run_tracking(unit: Unit, conn: Connection, state: _WorkerState) -> None:
+    from gfobench.problems.instances import disturbance_profile
+    from gfobench.solvers.batch import solve_batch
+    from gfobench.solvers.tracking import track
+
+    grasp = state.grasp(unit)
+    if "tracking" not in state.warmed:
+        conn.send(("begin", "warm-up of tracking", WARMUP_LIMIT_S))
+        for profile in S.PROFILES:  # onsets and releases: every path of both laws
+            times, wrenches = disturbance_profile(profile, S.PAPER_DT)
+            for law in S.LAWS:
+                track(grasp, times, wrenches, law=law)
+        solve_batch([grasp.with_wrench(w) for w in wrenches], TRUTH_SETTINGS)
+        state.warmed.add("tracking")
+    times, wrenches = disturbance_profile(unit.profile, unit.dt)
+    conn.send(("begin", "tracking", unit.time_limit))
+    tracked = track(grasp, times, wrenches, law=unit.law)
+    exact = solve_batch([grasp.with_wrench(w) for w in wrenches], TRUTH_SETTINGS)
+    exact_forces = np.array([np.full(grasp.size, np.nan) if f is None else f
+                             for f in exact.forces], dtype=float)
+    conn.send(("done", tracking_series(unit, grasp, times, wrenches, tracked, exact_forces)))
+
+
+def worker_main() -> None:
+    """Entry point of a worker process: ``argv`` = socket fd, parent pid."""
+    fd, parent_pid = int(sys.argv[1]), int(sys.argv[2])
+    _die_with_parent(parent_pid)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the supervisor's to handle
+    conn = Connection(fd)
+    import gfobench.solvers  # noqa: F401  (imports before "ready": untimed)
+
+    from . import load_ratio  # noqa: F401
+
+    conn.send(("ready", os.getpid()))
+    state = _WorkerState()
+    while True:
+        try:
+            message = conn.recv()
+        except (EOFError, OSError):
+            return
+        if message[0] == "stop":
+            return
+        unit = message[1]
+        try:
+            (_run_tracking if unit.kind == "tracking" else _run_solve)(unit, conn, state)
+        except Exception as error:  # a bug outside the backend: the unit fails, not the run
+            traceback.print_exc()  # into the run's workers.log
+            conn.send(("error", f"runner error: {type(error).__name__}: {error}"))
