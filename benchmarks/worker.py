@@ -48,7 +48,6 @@ def _die_with_parent(parent_pid: int) -> None:
 @dataclass
 class _WorkerState:
     warmed: set[str] = field(default_factory=set)
-    solvers: dict = field(default_factory=dict)
     grasps: dict[str, Grasp] = field(default_factory=dict)
 
     def grasp(self, unit: Unit) -> Grasp:
@@ -104,22 +103,23 @@ def _run_solve(unit: Unit, conn: Connection, state: _WorkerState) -> None:
     from gfobench.solvers import get
 
     grasp = state.grasp(unit)
-    if unit.solver not in state.solvers:
-        state.solvers[unit.solver] = get(unit.solver)
-    solver = state.solvers[unit.solver]
     if unit.solver not in state.warmed:
         conn.send(("begin", f"warm-up of {unit.solver}", WARMUP_LIMIT_S))
-        warm_up(solver, unit.settings, unit.time_limit)
+        warm_up(get(unit.solver), unit.settings, unit.time_limit)
         state.warmed.add(unit.solver)
-    first = None
+    first = first_solver = None
     schedule = unit.schedule()
     for index, (repeat, warm) in enumerate(schedule):
         conn.send(("begin", f"solve {index + 1} of {len(schedule)}", unit.time_limit))
+        # a cold solve starts from nothing: a fresh solver instance, which builds its model
+        # (no model cached by earlier solves or units); a warm one re-solves the first cold
+        # solve's cached model, warm-started from its result
+        solver = first_solver if warm else get(unit.solver)
         result = solver.solve(grasp, unit.settings, warm_start=first if warm else None,
                               time_limit=unit.time_limit)
         forces = None
         if first is None:
-            first = result
+            first, first_solver = result, solver
             forces = None if result.forces is None else grasp.contact_forces(result.forces)
         conn.send(("row", solve_row(grasp, result, unit.settings, repeat, warm), forces))
     conn.send(("done", None))

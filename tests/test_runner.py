@@ -268,6 +268,44 @@ def test_tracking_series_columns():
     assert set(df["unit"]) == {unit.key} and set(df["instance"]) == {"twodisk-rest"}
 
 
+@pytest.mark.parametrize("solver_id", ["barrier:clarabel", "barrier:clarabel-direct",
+                                       "margin:ipopt"])
+def test_cold_solves_build_their_model_and_warm_ones_reuse_it(solver_id, monkeypatch):
+    """Every cold solve of a unit runs on a fresh solver instance (its setup builds the
+    model, whatever ran before in the worker); the warm ones re-solve the first cold
+    solve's model. The unit runs in this process, its messages collected."""
+    from gfobench.benchmarks import load_ratio
+    from gfobench.solvers.base import Solver
+
+    built = []
+    solve = Solver.solve
+
+    def spied_solve(self, grasp, *args, **kwargs):
+        result = solve(self, grasp, *args, **kwargs)
+        built.append((grasp.name, result.info["model_built"]))
+        return result
+
+    monkeypatch.setattr(Solver, "solve", spied_solve)
+    state = worker._WorkerState()
+    sent = []
+    conn = SimpleNamespace(send=sent.append)
+    for name in ("twodisk-rest", "twodisk-w1"):  # one structure: a shared cache would hit
+        grasp = load_ratio.build(name)
+        unit = planning.Unit(planning.solve_key(name, solver_id, "default"), "solve", name,
+                             solver=solver_id, settings="default", repeats=2, warm=True,
+                             time_limit=60.0, meta=planning.instance_meta(name, grasp))
+        worker._run_solve(unit, conn, state)
+    timed = [entry for entry in built if entry[0] in ("twodisk-rest", "twodisk-w1")]
+    assert timed[-8:] == [("twodisk-rest", True), ("twodisk-rest", True),
+                          ("twodisk-rest", False), ("twodisk-rest", False),
+                          ("twodisk-w1", True), ("twodisk-w1", True),
+                          ("twodisk-w1", False), ("twodisk-w1", False)]
+    rows = [message[1] for message in sent if message[0] == "row"]
+    assert [(r["repeat"], r["warm"]) for r in rows] == [(0, False), (1, False), (0, True),
+                                                       (1, True)] * 2
+    assert all(r["status"] == "optimal" for r in rows)
+
+
 def test_a_tracking_unit_runs_in_a_worker(tmp_path):
     from gfobench.benchmarks import load_ratio
 
