@@ -74,6 +74,7 @@ from gfobench.problems.check import PROFILE_TOL, Certificate
 from gfobench.problems.cost import KAPPA_REL
 
 from . import _newton_kernels as K
+from . import _phase1_kernels as P1
 from . import common
 from .base import Result, Solver
 
@@ -345,10 +346,11 @@ class BarrierNewtonPhase1(BarrierNewton):
                               solve_time_s=time.perf_counter() - start,
                               info=info | {"reason": FAILURES[K.ZERO_FORCE]})
             gap_tol = BORDER_GAP * float(np.max(g.fmax))
-            status, s, tau, steps, nu = K.phase1(t, geo, GrT, wr, self.max_iterations, gap_tol)
-            info |= {"phase1_margin": s, "phase1_gap": K.barrier_parameter(g.models) / tau}
+            status, s, tau, steps, nu = P1.phase1(t, geo, GrT, wr, self.max_iterations,
+                                                  gap_tol)
+            info |= {"phase1_margin": s, "phase1_gap": P1.barrier_parameter(g.models) / tau}
             if status == K.INFEASIBLE:
-                lam = K.phase1_duals(t, s, tau, geo)
+                lam = P1.phase1_duals(t, s, tau, geo)
                 total = float(np.nansum(lam))
                 certificate = Certificate(u=(T @ nu) / (tau * total), lam=lam / total)
                 return Result(self.id, g.name, "infeasible", certificate=certificate,

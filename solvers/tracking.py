@@ -18,7 +18,7 @@ of a Newton step that does not increase V's quadratic model).
 ``predictor`` — the corrected law ẏ = −H⁻¹(λ ∂V/∂y + ∂²V/∂y∂w · ẇ), forward Euler over one
 sample: with H and g at the current t, ``Δt = Δt_p + A Δy``,
 ``Δy = −H⁻¹(gain · ∂V/∂y + ∂²V/∂y∂w Δw)``. It is one Newton step of the equality-
-constrained problem at the new wrench (:func:`_newton_kernels.track_update`), so
+constrained problem at the new wrench (:func:`_tracking_kernels.track_update`), so
 ∂V/∂y stays near zero along a moving optimum.
 
 Each update is one compiled call, timed from Python (dispatch included), so the update
@@ -37,10 +37,11 @@ from gfobench.problems import equilibrium as eq
 from gfobench.problems.cost import KAPPA_REL
 
 from . import _newton_kernels as K
+from . import _tracking_kernels as TK
 from .newton import PROFILE_EPS
 
 LAWS = ("paper", "predictor")
-_LAW_CODES = {"paper": K.PAPER, "predictor": K.PREDICTOR}
+_LAW_CODES = {"paper": TK.PAPER, "predictor": TK.PREDICTOR}
 
 
 @dataclass(frozen=True)
@@ -129,11 +130,11 @@ def track(grasp: Grasp, times, wrenches, law: str = "predictor", gain: float = 1
     for k in range(n_samples):
         current = wrenches[k]
         begin = clock()
-        zeta_dt = K.track_update(code, t, previous, current, gain, zeta_dt_max, kappa, geo, GrT,
-                                 T, scr, work)
+        zeta_dt = TK.track_update(code, t, previous, current, gain, zeta_dt_max, kappa, geo,
+                                  GrT, T, scr, work)
         update_time[k] = clock() - begin
         forces[k] = t
-        grad_norm[k] = K.reduced_gradient_norm(t, kappa, geo, GrT, scr, work)
+        grad_norm[k] = TK.reduced_gradient_norm(t, kappa, geo, GrT, scr, work)
         zeta[k] = zeta_dt / dt
         previous = current
     return Tracking(times=times, forces=forces, update_time_s=update_time, grad_norm=grad_norm,

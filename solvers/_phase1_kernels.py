@@ -1,0 +1,275 @@
+"""Compiled kernels of phase I: max s s.t. σ_ij(t) + s ≤ 0, G t + w = 0, by a log-barrier
+path-following method on (t, s) with the Newton core of
+:mod:`gfobench.solvers._newton_kernels` (its shared arguments ``geo``, ``GrT``, ``wr``; the
+margin s is a border of the Schur system). Used by ``barrier:newton-phase1``.
+"""
+
+import numpy as np
+
+from gfobench.problems._jit import njit
+from gfobench.problems.contacts import COMPONENTS, CONSTRAINTS, FRICTIONLESS, SOFT
+
+from ._newton_kernels import (
+    ARMIJO,
+    BAD_START,
+    BORDERLINE,
+    FEASIBLE,
+    HALVINGS,
+    INFEASIBLE,
+    ITERATION_LIMIT,
+    LINE_SEARCH,
+    SINGULAR,
+    kkt_step,
+    make_scratch,
+    make_work,
+    max_sigma,
+    trial_point,
+)
+
+#: phase I: centring ends at λ² ≤ CENTRED (λ² of the dimensionless log barrier)
+CENTRED = 1e-14
+#: phase I: below λ² ≤ PHASE1_NEAR a full step in the domain is taken without Armijo
+PHASE1_NEAR = 1e-4
+#: phase I: the barrier parameter grows by this factor per outer iteration
+TAU_GROWTH = 10.0
+#: phase I: outer iterations allowed
+OUTER_LIMIT = 60
+
+
+# -- phase I: max s s.t. σ_ij(t) + s ≤ 0, G t + w = 0, by a log-barrier path ------------
+#
+# Each constraint σ_ij + s ≤ 0 enters through the standard barrier of its cone (the cones of
+# :mod:`gfobench.problems.conic`): −log(u² − ‖x‖²) for a norm row (‖x‖ ≤ u, barrier
+# parameter 2) and −log q for an affine row (q ≥ 0, parameter 1):
+#
+#   max force (hard, soft)   u = fmax − s,           x = p
+#   friction (hard)          u = (n·p − s)/α,        x = p
+#   friction (soft)          u = (n·p − s)/α,        x = (p, m/e)
+#   min force                q = n·p − fmin − s
+#   frictionless             q = fmax − λ − s,  q = λ − fmin − s
+#
+# Unlike −log(−σ − s), these are smooth at p = 0, where the margin optimum of an infeasible
+# grasp often lies (a contact that cannot help pushes nothing). The variables of a contact's
+# terms are z = (its components, s); each term adds to the block of its contact, to the
+# border ∂²F/∂t∂s and to the scalars ∂F/∂s, ∂²F/∂s².
+
+
+@njit
+def _cone_rows(i, geo):
+    """Contact i's phase-I rows: (count, kinds (3,), U (3, 5), C (3,), SQ (3, 4)) — kind 1 a
+    norm row ‖x‖ ≤ u with u = U·z + C and x_a² weighted by SQ, kind 0 an affine row
+    q = U·z + C (z = (components, s), s in slot 4)."""
+    models, offsets, normals, alpha, fmin, fmax, e, weights = geo
+    kinds = np.zeros(3, dtype=np.int64)
+    U = np.zeros((3, 5))
+    C = np.zeros(3)
+    SQ = np.zeros((3, 4))
+    if models[i] == FRICTIONLESS:
+        U[0, 0], U[0, 4], C[0] = -1.0, -1.0, fmax[i]
+        U[1, 0], U[1, 4], C[1] = 1.0, -1.0, -fmin[i]
+        return 2, kinds, U, C, SQ
+    kinds[0] = 1
+    U[0, 4], C[0] = -1.0, fmax[i]
+    for a in range(3):
+        SQ[0, a] = 1.0
+        SQ[2, a] = 1.0
+        U[1, a] = normals[i, a]
+        U[2, a] = normals[i, a] / alpha[i]
+    U[1, 4], C[1] = -1.0, -fmin[i]
+    kinds[2] = 1
+    U[2, 4] = -1.0 / alpha[i]
+    if models[i] == SOFT:
+        SQ[2, 3] = 1.0 / (e[i] * e[i])
+    return 3, kinds, U, C, SQ
+
+
+@njit
+def _phase1_contact(i, t, s, geo, z, grad, hess, want):
+    """Contact i's barrier terms at (t, s): returns (Σ f, (∂f/∂s) of each row (3,)), and
+    with ``want`` their gradient ``grad`` (5,) and Hessian ``hess`` (5, 5) in z (slot 4 is
+    s; unused component slots stay zero). Σ f is +∞ outside the domain."""
+    d = COMPONENTS[geo[0][i]]
+    o = geo[1][i]
+    count, kinds, U, C, SQ = _cone_rows(i, geo)
+    for a in range(5):
+        z[a] = 0.0
+    for a in range(d):
+        z[a] = t[o + a]
+    z[4] = s
+    shares = np.zeros(3)
+    total = 0.0
+    if want:
+        grad[:] = 0.0
+        hess[:, :] = 0.0
+    dQ = np.zeros(5)
+    for j in range(count):
+        u = C[j]
+        for a in range(5):
+            u += U[j, a] * z[a]
+        if kinds[j] == 0:
+            if not u > 0.0:
+                return np.inf, shares
+            total -= np.log(u)
+            shares[j] = -U[j, 4] / u
+            if want:
+                for a in range(5):
+                    grad[a] -= U[j, a] / u
+                    for c in range(5):
+                        hess[a, c] += U[j, a] * U[j, c] / (u * u)
+            continue
+        Q = u * u
+        for a in range(4):
+            Q -= SQ[j, a] * z[a] * z[a]
+        if not (u > 0.0 and Q > 0.0):
+            return np.inf, shares
+        total -= np.log(Q)
+        for a in range(5):
+            dQ[a] = 2.0 * u * U[j, a] - (2.0 * SQ[j, a] * z[a] if a < 4 else 0.0)
+        shares[j] = -dQ[4] / Q
+        if want:
+            for a in range(5):
+                grad[a] -= dQ[a] / Q
+                for c in range(5):
+                    d2Q = 2.0 * U[j, a] * U[j, c] - (2.0 * SQ[j, a] if a == c and a < 4 else 0.0)
+                    hess[a, c] += dQ[a] * dQ[c] / (Q * Q) - d2Q / Q
+    return total, shares
+
+
+@njit
+def phase1_derivatives(t, s, tau, geo, g, Hb, b):
+    """F_τ with its derivatives: g (m,) = ∂F/∂t, Hb the t-blocks of ∇²F, b (m,) the
+    border ∂²F/∂t∂s. Returns (F, ∂F/∂s, ∂²F/∂s²)."""
+    models, offsets = geo[0], geo[1]
+    z = np.zeros(5)
+    grad = np.zeros(5)
+    hess = np.zeros((5, 5))
+    F = -tau * s
+    gs = -tau
+    hss = 0.0
+    for i in range(models.shape[0]):
+        f, _ = _phase1_contact(i, t, s, geo, z, grad, hess, True)
+        if not f < np.inf:
+            return np.inf, np.nan, np.nan
+        F += f
+        d = COMPONENTS[models[i]]
+        o = offsets[i]
+        for a in range(d):
+            g[o + a] = grad[a]
+            b[o + a] = hess[a, 4]
+            for c in range(d):
+                Hb[i, a, c] = hess[a, c]
+        gs += grad[4]
+        hss += hess[4, 4]
+    return F, gs, hss
+
+
+@njit
+def barrier_parameter(models):
+    """Σ of the phase-I barriers' parameters: 2 per norm row, 1 per affine row (the
+    duality gap of a centred point is this over τ)."""
+    total = 0
+    for i in range(models.shape[0]):
+        total += 2 if models[i] == FRICTIONLESS else 5
+    return total
+
+
+@njit
+def phase1(t, geo, GrT, wr, max_iter, gap_tol):
+    """Phase I by a log-barrier path on (t, s): centre F_τ by damped Newton (the bordered
+    step of :func:`kkt_step`), then τ ← 10 τ, until a verdict.
+
+    ``t`` (m,) is a point of the affine set; it is overwritten. The start is
+    s = −max σ(t) − min fmin and τ₀ = Σ ∂(barriers)/∂s there (∂F/∂s = 0). After each
+    centring, with the duality gap γ = (barrier parameter)/τ ≥ s* − s:
+
+    * s > 0 and γ ≤ s: FEASIBLE (t strictly inside, margin s ≥ s*/2);
+    * s < 0 and γ ≤ −s/2: INFEASIBLE (s* ≤ s + γ < 0);
+    * γ ≤ gap_tol: BORDERLINE (|s*| ≤ gap_tol).
+
+    Returns
+    -------
+    (status, s, τ, steps, ν (r,)): ν the multipliers of Gr t + wr = 0 at the last
+    centred point (u = T ν/τ); status SINGULAR, LINE_SEARCH or ITERATION_LIMIT on failure.
+    """
+    models, fmin = geo[0], geo[4]
+    n = models.shape[0]
+    m = t.shape[0]
+    r = GrT.shape[1]
+    scr = make_scratch()
+    work = make_work(n, m)
+    g, g2, Hb, Hb2, d, t2, b = work[0], work[1], work[2], work[3], work[4], work[5], work[6]
+    b2 = np.zeros(m)
+    zero = np.zeros(r)
+    c = np.empty(r)
+    nu = np.zeros(r)
+    worst = max_sigma(t, geo, scr)
+    if not np.isfinite(worst):
+        return BAD_START, np.nan, np.nan, 0, nu
+    s = -worst - np.min(fmin)
+    z = np.zeros(5)
+    tau = 0.0
+    for i in range(n):
+        f, shares = _phase1_contact(i, t, s, geo, z, z, z.reshape((1, 5)), False)
+        for j in range(3):
+            tau += shares[j]
+    parameter = barrier_parameter(models)
+    steps = 0
+    for _ in range(OUTER_LIMIT):
+        F, gs, hss = phase1_derivatives(t, s, tau, geo, g, Hb, b)
+        centred = False
+        for _ in range(max_iter):
+            ok, lam2, ds = kkt_step(g, zero, Hb, GrT, geo, work, b, gs, hss)
+            if not ok:
+                return SINGULAR, s, tau, steps, nu
+            for k in range(r):
+                nu[k] = work[10][k]
+            if lam2 <= CENTRED:
+                centred = True
+                break
+            alpha = 1.0
+            accepted = False
+            for _ in range(HALVINGS):
+                trial_point(t, d, alpha, GrT, wr, t2, c)
+                s2 = s + alpha * ds
+                F2, gs2, hss2 = phase1_derivatives(t2, s2, tau, geo, g2, Hb2, b2)
+                # in the quadratic region (λ² ≤ PHASE1_NEAR) the full step is taken once it
+                # stays in the domain: its decrease is below the rounding of F
+                if F2 <= F - ARMIJO * alpha * lam2 or (lam2 <= PHASE1_NEAR and F2 < np.inf):
+                    accepted = True
+                    break
+                alpha *= 0.5
+            steps += 1
+            if not accepted:
+                return LINE_SEARCH, s, tau, steps, nu
+            t[:] = t2
+            s = s2
+            F, gs, hss = F2, gs2, hss2
+            g, g2 = g2, g
+            Hb, Hb2 = Hb2, Hb
+            b, b2 = b2, b
+        if not centred:
+            return ITERATION_LIMIT, s, tau, steps, nu
+        gap = parameter / tau
+        if s > 0.0 and gap <= s:
+            return FEASIBLE, s, tau, steps, nu
+        if s < 0.0 and gap <= -0.5 * s:
+            return INFEASIBLE, s, tau, steps, nu
+        if gap <= gap_tol:
+            return BORDERLINE, s, tau, steps, nu
+        tau *= TAU_GROWTH
+    return ITERATION_LIMIT, s, tau, steps, nu
+
+
+@njit
+def phase1_duals(t, s, tau, geo):
+    """The barrier duals λ_ij = (∂f_ij/∂s)/τ of each row's barrier f_ij ((n, 3), NaN past
+    a model's count; Σλ = 1 on the central path) — for a norm row the head of its cone
+    dual times the factor of :func:`gfobench.problems.conic.certificate_from_duals`."""
+    n = geo[0].shape[0]
+    z = np.zeros(5)
+    lam = np.full((n, 3), np.nan)
+    for i in range(n):
+        f, shares = _phase1_contact(i, t, s, geo, z, z, z.reshape((1, 5)), False)
+        for j in range(CONSTRAINTS[geo[0][i]]):
+            lam[i, j] = shares[j] / tau
+    return lam
