@@ -71,8 +71,7 @@ def finite_or_none(value):
 
 def finite_floats(values) -> list:
     """``values`` flattened (C order) to a list of floats, None for NaN and ±inf."""
-    return [v if math.isfinite(v) else None
-            for v in np.asarray(values, dtype=float).ravel().tolist()]
+    return [finite_or_none(v) for v in np.asarray(values, dtype=float).ravel().tolist()]
 
 
 def json_safe(value):

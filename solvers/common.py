@@ -19,7 +19,8 @@ from .base import Result
 
 #: what a backend's raw status means, before the formulation is taken into account
 OUTCOMES = ("solved", "infeasible", "timeout", "failed")
-#: models one solver instance keeps (a run solves the repeats of one structure in a row)
+#: models one solver instance keeps (in a run every cold solve has its own instance, which
+#: builds the model; the unit's warm solves re-solve the first one's)
 MODEL_CACHE_SIZE = 8
 
 
