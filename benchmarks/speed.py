@@ -30,8 +30,8 @@ Run ``python -m gfobench.benchmarks.speed [--repeats R] [--batch N] [--batch-rep
   grasp through OSQP's own API (``update`` of the bounds for the new wrench, then
   ``solve``).
 * Batch: N fresh two-disk grasps with random feasible loads (vertical up to 8 N, sideways
-  up to ±3 N): :func:`gfobench.solvers.batch.solve_batch` on the Grasp objects and
-  :func:`gfobench.solvers.batch.solve_arrays` on their struct of arrays, solves per
+  up to ±3 N): :func:`gfobench.solvers.newton.batch.solve_batch` on the Grasp objects and
+  :func:`gfobench.solvers.newton.batch.solve_arrays` on their struct of arrays, solves per
   second on one core, the median over ``--batch-repeats`` calls (each call solves all N
   from scratch: nothing is kept between calls); every force vector returned by the
   first call is then judged by the checker (not timed).
@@ -48,8 +48,8 @@ import numpy as np
 from gfobench.problems import instances
 from gfobench.problems.check import check
 from gfobench.solvers import available, get
-from gfobench.solvers.batch import FIELDS, solve_arrays, solve_batch
-from gfobench.solvers.tracking import track
+from gfobench.solvers.newton.batch import FIELDS, solve_arrays, solve_batch
+from gfobench.solvers.newton.tracking import track
 
 SIZES = (2, 4, 8, 16, 32, 64, 128, 256)
 #: the infeasible members: sizes and load ratios

@@ -180,8 +180,8 @@ def tracking_series(unit: Unit, grasp: Grasp, times: np.ndarray, wrenches: np.nd
 
 def _run_tracking(unit: Unit, conn: Connection, state: _WorkerState) -> None:
     from gfobench.problems.instances import load_profile
-    from gfobench.solvers.batch import solve_batch
-    from gfobench.solvers.tracking import track
+    from gfobench.solvers.newton.batch import solve_batch
+    from gfobench.solvers.newton.tracking import track
 
     grasp = state.grasp(unit)
     if "tracking" not in state.warmed:

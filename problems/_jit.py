@@ -24,8 +24,9 @@ from numba.core import config as _config
 ROOT = Path(__file__).resolve().parent.parent
 #: every file that defines compiled kernels, relative to :data:`ROOT`
 KERNEL_SOURCES = ("problems/_jit.py", "problems/contacts.py", "problems/cost.py",
-                  "problems/equilibrium.py", "problems/sigma.py", "solvers/_newton_kernels.py",
-                  "solvers/_phase1_kernels.py", "solvers/_tracking_kernels.py")
+                  "problems/equilibrium.py", "problems/sigma.py", "solvers/newton/kernels.py",
+                  "solvers/newton/phase1_kernels.py",
+                  "solvers/newton/tracking_kernels.py")
 
 
 @cache

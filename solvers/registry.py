@@ -30,7 +30,7 @@ from .options import OptionError, expand
 
 #: id → (module in gfobench.solvers, class name, fixed constructor options)
 REGISTRY: dict[str, tuple[str, str, dict]] = {
-    "barrier:newton": ("newton", "BarrierNewton", {}),
+    "barrier:newton": ("newton.solver", "BarrierNewton", {}),
     "barrier:newton-phase1": ("newton", "BarrierNewtonPhase1", {}),
     "barrier:clarabel": ("cvxpy_socp", "CvxpyBarrier", {"backend": "clarabel"}),
     "barrier:ecos": ("cvxpy_socp", "CvxpyBarrier", {"backend": "ecos"}),

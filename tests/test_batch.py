@@ -9,7 +9,7 @@ import pytest
 from gfobench.problems import instances
 from gfobench.problems.check import check
 from gfobench.solvers import get
-from gfobench.solvers.batch import FIELDS, solve_arrays, solve_batch
+from gfobench.solvers.newton.batch import FIELDS, solve_arrays, solve_batch
 
 
 def mixed_grasps() -> list:

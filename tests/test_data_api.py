@@ -18,8 +18,8 @@ from gfobench.problems import instances
 from gfobench.problems.instances import load_profile
 from gfobench.solvers import get
 from gfobench.solvers.base import Result
-from gfobench.solvers.batch import BatchResult, solve_batch
-from gfobench.solvers.tracking import Tracking, track
+from gfobench.solvers.newton.batch import BatchResult, solve_batch
+from gfobench.solvers.newton.tracking import Tracking, track
 
 TWODISK = instances.build("twodisk-rest")
 MIXED = instances.build("cylinder-mixed-n6-s1")

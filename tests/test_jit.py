@@ -16,7 +16,7 @@ from gfobench.problems import _jit
 def test_kernel_sources_are_every_file_that_compiles_kernels():
     users = {str(path.relative_to(_jit.ROOT)) for folder in ("problems", "solvers", "benchmarks",
                                                               "report")
-             for path in (_jit.ROOT / folder).glob("*.py")
+             for path in (_jit.ROOT / folder).rglob("*.py")
              if "_jit import njit" in path.read_text()}
     assert set(_jit.KERNEL_SOURCES) == users | {"problems/_jit.py"}
 

@@ -23,9 +23,9 @@ from gfobench.problems import Contact, Grasp, instances
 from gfobench.problems.check import check
 from gfobench.problems.cost import phi_at
 from gfobench.problems.grasp import RECORD_FIELDS
-from gfobench.solvers import _newton_kernels as K
 from gfobench.solvers import get
-from gfobench.solvers.newton import cost_in_y, kernel_coordinates
+from gfobench.solvers.newton import kernels as K
+from gfobench.solvers.newton.solver import cost_in_y, kernel_coordinates
 
 SOLVERS = ("barrier:newton", "barrier:newton-phase1")
 #: relative agreement with the oracle (the issue's targets)

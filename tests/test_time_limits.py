@@ -14,7 +14,8 @@ from typer.testing import CliRunner
 from gfobench.benchmarks.cli import app
 from gfobench.problems import Grasp, io
 from gfobench.problems.contacts import HARD
-from gfobench.solvers import get, newton
+from gfobench.solvers import get
+from gfobench.solvers.newton import kernels
 
 #: where a ``barrier:newton`` timeout inside the box test was noticed
 BOX_TEST = {"the Δk grid", "the box's margin solve"}
@@ -46,13 +47,13 @@ def slow_grid(monkeypatch):
     """Every κ-minimization of the procedure's Python loop (the κ reductions and the Δk
     grid) made 0.3 s slower, so that a 1 s limit falls inside the box test on any machine:
     the compiled Proposition-3 test decides 300 or 1,000 contacts well within a second."""
-    real = newton.K.minimize_from
+    real = kernels.minimize_from
 
     def slow(*args):
         time.sleep(0.3)
         return real(*args)
 
-    monkeypatch.setattr(newton.K, "minimize_from", slow)
+    monkeypatch.setattr(kernels, "minimize_from", slow)
 
 
 def test_barrier_newton_on_1000_contacts_decides_within_a_one_second_limit():

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from gfobench.problems import instances
-from gfobench.solvers.batch import solve_batch
-from gfobench.solvers.tracking import LAWS, Tracking, track
+from gfobench.solvers.newton.batch import solve_batch
+from gfobench.solvers.newton.tracking import LAWS, Tracking, track
 
 TWODISK = instances.build("twodisk-rest")
 

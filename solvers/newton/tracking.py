@@ -18,7 +18,7 @@ of a Newton step that does not increase V's quadratic model).
 ``predictor`` — the corrected law ẏ = −H⁻¹(λ ∂V/∂y + ∂²V/∂y∂w · ẇ), forward Euler over one
 sample: with H and g at the current t, ``Δt = Δt_p + A Δy``,
 ``Δy = −H⁻¹(gain · ∂V/∂y + ∂²V/∂y∂w Δw)``. It is one Newton step of the equality-
-constrained problem at the new wrench (:func:`_tracking_kernels.track_update`), so
+constrained problem at the new wrench (:func:`tracking_kernels.track_update`), so
 ∂V/∂y stays near zero along a moving optimum.
 
 Each update is one compiled call, timed from Python (dispatch included), so the update
@@ -37,10 +37,10 @@ from gfobench.problems import Grasp
 from gfobench.problems import equilibrium as eq
 from gfobench.problems.cost import KAPPA_REL
 
-from . import _newton_kernels as K
-from . import _tracking_kernels as TK
-from .frames import force_columns, force_rows
-from .newton import PROFILE_EPS
+from ..frames import force_columns, force_rows
+from . import kernels as K
+from . import tracking_kernels as TK
+from .solver import PROFILE_EPS
 
 LAWS = ("paper", "predictor")
 #: the flags of a tracked sample (:class:`Tracking`)

@@ -3,7 +3,7 @@ of candidate grasps).
 
 Grasps with the same sequence of contact models are stacked into arrays over the batch
 (struct of arrays: positions (N, n, 3), μ (N, n), …) and solved by one compiled loop
-(:func:`gfobench.solvers._newton_kernels.barrier_batch`) that runs, per grasp, exactly
+(:func:`gfobench.solvers.newton.kernels.barrier_batch`) that runs, per grasp, exactly
 what a single ``barrier:newton`` solve runs first: G, its reduction, the test
 w ∈ range(G), Newton on V_κ̄ and Proposition 2. A grasp that needs more of the paper's
 procedure (Proposition 2 fails at κ̄, or Newton fails) is handed to the single solver, so
@@ -24,9 +24,9 @@ import pandas as pd
 from gfobench.problems import Grasp
 from gfobench.problems.grasp import RECORD_FIELDS, split_records
 
-from . import _newton_kernels as K
-from .frames import force_columns, force_rows
-from .newton import PROFILE_EPS, BarrierNewton
+from ..frames import force_columns, force_rows
+from . import kernels as K
+from .solver import PROFILE_EPS, BarrierNewton
 
 #: the per-grasp fields of a batch, in :func:`solve_arrays`' order (a Grasp's record
 #: order), with their shapes
@@ -86,7 +86,7 @@ class BatchResult:
 def solve_batch(grasps: Sequence[Grasp], settings: str = "default", **options) -> BatchResult:
     """Solve every grasp of ``grasps`` with ``barrier:newton`` at profile ``settings``.
 
-    ``options`` are :class:`gfobench.solvers.newton.BarrierNewton`'s (κ_rel, m, …).
+    ``options`` are :class:`gfobench.solvers.newton.solver.BarrierNewton`'s (κ_rel, m, …).
     Grasps may mix contact-model sequences; each sequence is one compiled batch.
     """
     groups: dict[bytes, list[int]] = {}

@@ -1,5 +1,5 @@
 """Compiled kernels of the barrier/Newton solvers and the batch solver: the Newton core
-that phase I (:mod:`._phase1_kernels`) and the tracking laws (:mod:`._tracking_kernels`)
+that phase I (:mod:`.phase1_kernels`) and the tracking laws (:mod:`.tracking_kernels`)
 build on.
 
 Everything here is written once in the numpy subset numba compiles (``@njit(cache=True)``

@@ -1,6 +1,6 @@
 """Compiled kernels of phase I: max s s.t. σ_ij(t) + s ≤ 0, G t + w = 0, by a log-barrier
 path-following method on (t, s) with the Newton core of
-:mod:`gfobench.solvers._newton_kernels` (its shared arguments ``geo``, ``GrT``, ``wr``; the
+:mod:`gfobench.solvers.newton.kernels` (its shared arguments ``geo``, ``GrT``, ``wr``; the
 margin s is a border of the Schur system). Used by ``barrier:newton-phase1`` and, with
 bounds on components of t (a box), by ``barrier:newton``'s Proposition-3 box test.
 """
@@ -10,7 +10,7 @@ import numpy as np
 from gfobench.problems._jit import njit
 from gfobench.problems.contacts import COMPONENTS, CONSTRAINTS, FRICTIONLESS, SOFT
 
-from ._newton_kernels import (
+from .kernels import (
     ARMIJO,
     BAD_START,
     BORDERLINE,

@@ -1,13 +1,13 @@
 """Compiled kernels of the tracking laws (paper §5): one update per wrench sample with the
-Newton core of :mod:`gfobench.solvers._newton_kernels` (its shared arguments ``geo``,
-``GrT``, ``T``, ``scr``, ``work``). Used by :func:`gfobench.solvers.tracking.track`.
+Newton core of :mod:`gfobench.solvers.newton.kernels` (its shared arguments ``geo``,
+``GrT``, ``T``, ``scr``, ``work``). Used by :func:`gfobench.solvers.newton.tracking.track`.
 """
 
 import numpy as np
 
 from gfobench.problems._jit import njit
 
-from ._newton_kernels import (
+from .kernels import (
     W_BORDER,
     W_GRAD,
     W_HESS,

@@ -2,7 +2,7 @@
 
 Both minimize the paper's cost V_κ (eq. 14, :mod:`gfobench.problems.cost`) over the
 equilibrium set {t : G t + w = 0} by damped Newton with an Armijo line search, in t, with
-the structured step of :mod:`gfobench.solvers._newton_kernels` (block-diagonal Hessian,
+the structured step of :mod:`gfobench.solvers.newton.kernels` (block-diagonal Hessian,
 an r×r Schur complement of the row-reduced G, or for small grasps with dim ker G ≤ r the
 reduced Hessian in a basis of ker G; O(n) per step). A wrench outside range(G)
 is ``infeasible`` at once, with the certificate ``(u_out, λ = 0)``.
@@ -78,11 +78,11 @@ from gfobench.problems import equilibrium as eq
 from gfobench.problems.check import PROFILE_TOL, Certificate
 from gfobench.problems.cost import KAPPA_REL
 
-from . import _newton_kernels as K
-from . import _phase1_kernels as P1
-from . import common
-from .base import Backend, Result, Solver
-from .options import Option
+from .. import common
+from ..base import Backend, Result, Solver
+from ..options import Option
+from . import kernels as K
+from . import phase1_kernels as P1
 
 #: the stopping rule λ² ≤ 2·eps·V of each profile
 PROFILE_EPS = {"low": 1e-6, "default": 1e-10, "high": 1e-14}
@@ -104,7 +104,7 @@ _NO_WARM = np.empty(0)
 #: the facts of the method's own backend: the numba kernels, held to agreement; the
 #: accuracy levels map onto :data:`PROFILE_EPS` here
 NEWTON = Backend("numba", None, True)
-#: phase I without bounds on t (:func:`gfobench.solvers._phase1_kernels.make_box`)
+#: phase I without bounds on t (:func:`gfobench.solvers.newton.phase1_kernels.make_box`)
 _NO_BOX = (np.empty(0, dtype=np.int64), np.empty(0, dtype=np.int64), np.empty(0), np.empty(0))
 #: the box's half-widths are at least this, relative to max fmax (a larger box only makes
 #: the Proposition-3 test more cautious; it keeps the box's barriers well conditioned)
