@@ -22,7 +22,7 @@ def open_run(path):
 
 def __getattr__(name: str):
     if name in ("run_suite", "RunRefused"):
-        from . import cli_run
+        from .cli import run
 
-        return getattr(cli_run, name)
+        return getattr(run, name)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -13,7 +13,7 @@ import pytest
 from typer.testing import CliRunner
 
 from gfobench.benchmarks.cli import app
-from gfobench.benchmarks.cli_solve import SOLVE_KEYS, is_failure
+from gfobench.benchmarks.cli.solve import SOLVE_KEYS, is_failure
 from gfobench.problems import instances, io
 from gfobench.solvers import available, ipopt
 from gfobench.solvers.registry import REGISTRY

@@ -20,8 +20,9 @@ from pathlib import Path
 import pytest
 from typer.testing import CliRunner
 
-from gfobench.benchmarks import cli_run, store
+from gfobench.benchmarks import store
 from gfobench.benchmarks.cli import app
+from gfobench.benchmarks.cli import run as cli_run
 from gfobench.benchmarks.plan import solve_key
 
 TESTS = Path(__file__).resolve().parent

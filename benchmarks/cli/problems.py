@@ -14,7 +14,7 @@ from typing import Annotated
 
 import typer
 
-from .cli_common import echo_faults, help_text, quiet, refuse
+from .common import echo_faults, help_text, quiet, refuse
 
 #: family members listed by ``instances --family F``
 EXAMPLE_MEMBERS = 5

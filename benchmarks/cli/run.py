@@ -22,10 +22,10 @@ from typing import TYPE_CHECKING, Annotated
 
 import typer
 
-from .cli_common import help_text, refuse
+from .common import help_text, refuse
 
 if TYPE_CHECKING:
-    from . import store as store_types
+    from .. import store as store_types
 
 #: the default parent folder of run folders
 RUNS = Path("results/runs")
@@ -116,7 +116,7 @@ def _has_failures(record: dict) -> bool:
 def _execute(pending, executor, journal, run_dir: Path, total: int,
              finished: list[dict]) -> None:
     """Run the pending units, journaling each record, under a progress bar."""
-    from . import runner
+    from .. import runner
 
     lock, failures = threading.Lock(), [sum(map(_has_failures, finished))]
     with _progress() as progress:
@@ -137,7 +137,7 @@ def _print_summary(results, forces, references, run_dir: Path) -> None:
     from rich.console import Console
     from rich.table import Table
 
-    from . import metrics
+    from .. import metrics
 
     console = Console(width=None if sys.stdout.isatty() else 120)
     if results.empty:
@@ -210,9 +210,9 @@ def run_suite(
     """
     from gfobench.solvers.options import OptionError, split_specs
 
-    from . import runner, store
-    from .plan import PlanError
-    from .suites import SUITES
+    from .. import runner, store
+    from ..plan import PlanError
+    from ..suites import SUITES
 
     suite = suite or ("dataset" if dataset is not None else "default")
     faults = [] if suite in SUITES else [
@@ -252,11 +252,11 @@ def run_suite(
 def _run_locked(suite: str, specs, instances, dataset, family, settings, repeats,
                 time_limit, run_dir: Path, executor, repair: bool) -> store_types.Run:
     """:func:`run_suite` once its options passed and ``run_dir`` is locked."""
-    from . import datasets, runner, store
-    from .environment import environment
-    from .plan import PlanError, Request
-    from .plan import plan as make_plan
-    from .suites import SUITES
+    from .. import datasets, runner, store
+    from ..environment import environment
+    from ..plan import PlanError, Request
+    from ..plan import plan as make_plan
+    from ..suites import SUITES
 
     request = Request(suite, specs, instances, family, settings, repeats, time_limit,
                       None if dataset is None else str(dataset))
@@ -420,7 +420,7 @@ def check(
     not fail (unless --strict); instances whose content hash differs are listed apart.
     Exit 0 otherwise, 2 when a folder cannot be read.
     """
-    from . import fragility, metrics, regression, store
+    from .. import fragility, metrics, regression, store
 
     baseline = resolve_baseline(baseline)
     try:
@@ -482,7 +482,7 @@ def baseline(
     """
     import shutil
 
-    from . import fragility, store
+    from .. import fragility, store
 
     if variants < fragility.VARIANTS:
         refuse([f"--variants: {variants} is below the least {fragility.VARIANTS}"])

@@ -16,11 +16,11 @@ from typing import Annotated
 
 import typer
 
-from .cli_common import help_text, refuse
+from .common import help_text, refuse
 
 
 def _ratio_lines(ratios) -> list[str]:
-    from .regression import table_lines
+    from ..regression import table_lines
 
     shown = ratios.assign(**{
         "median A": ratios["median_a_s"].map(lambda s: f"{1e3 * s:.3g} ms"),
@@ -86,9 +86,9 @@ def compare(
     one run has; and the machine, Python, package and backend versions that differ. Exit
     0, or 2 when a run folder cannot be read.
     """
-    from . import store
-    from .compare import compare_runs
-    from .regression import table_lines
+    from .. import store
+    from ..compare import compare_runs
+    from ..regression import table_lines
 
     faults = [f"--{name}: must be a finite number ≥ 0 (got {value})"
               for name, value in (("rtol", rtol), ("atol", atol))

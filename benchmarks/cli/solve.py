@@ -31,8 +31,8 @@ from typing import Annotated
 
 import typer
 
-from .cli_common import help_text, quiet, refuse
-from .rows import ResultRow
+from ..rows import ResultRow
+from .common import help_text, quiet, refuse
 
 #: the keys of one ``solve --json`` line, in order: the instance and solver, the forces,
 #: the measured columns of a run's results row (:class:`ResultRow`, less repeat and warm),
@@ -144,7 +144,7 @@ def solve_record(grasp, result, report, file: str) -> dict:
     ``info`` is the result's: the profile (``settings``), the solver's ``options`` and
     what the solver reports (``barrier:newton``: κ, reductions, the Proposition that
     decided, the warm start; a backend: its raw status and options)."""
-    from .store import json_safe
+    from ..store import json_safe
 
     row = ResultRow.from_result(grasp, result, report).to_dict()
     record = {"instance": grasp.name, "solver": result.solver,
@@ -282,7 +282,7 @@ def solve(
         grasps.append((path, grasp))
     if faults:
         refuse(faults)
-    from .worker import warm_up
+    from ..worker import warm_up
 
     writer = None
     if csv_output:

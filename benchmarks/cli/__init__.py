@@ -19,14 +19,14 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
 )
 
-#: modules of gfobench.benchmarks that add commands, in help order
-COMMAND_MODULES = ("cli_problems", "cli_solve", "cli_run", "cli_report", "cli_compare")
+#: modules of this package that add commands, in help order
+COMMAND_MODULES = ("problems", "solve", "run", "report", "compare")
 
 for _name in COMMAND_MODULES:
     try:
-        _module = importlib.import_module(f"gfobench.benchmarks.{_name}")
+        _module = importlib.import_module(f"gfobench.benchmarks.cli.{_name}")
     except ModuleNotFoundError as _error:
-        if _error.name != f"gfobench.benchmarks.{_name}":
+        if _error.name != f"gfobench.benchmarks.cli.{_name}":
             raise
         continue
     _module.register(app)
