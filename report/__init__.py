@@ -1,7 +1,8 @@
 """HTML and CSV rendering of the tables and series it is given (a pure view).
 
 It imports none of gfobench's other subpackages: :mod:`gfobench.benchmarks.reporting`
-computes a :class:`Report` from a run and :func:`write_report` renders it.
+computes a :class:`Report` from a run (one module of :mod:`gfobench.benchmarks.sections`
+per section) and :func:`write_report` renders it.
 """
 
 from __future__ import annotations

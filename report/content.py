@@ -1,7 +1,8 @@
 """What a report is made of: sections of paragraphs, key figures, tables and plots.
 
 These records are the contract between the code that computes a report's content
-(:mod:`gfobench.benchmarks.reporting`) and the code that renders it (this package). They
+(:mod:`gfobench.benchmarks.sections`, one module per section) and the code that renders it
+(this package). They
 hold plain data — strings, numbers, pandas DataFrames, numpy arrays — and nothing of
 gfobench's model, so the view stays a pure view. Every string may come from instance files:
 the renderers escape all of them.

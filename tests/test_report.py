@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import re
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -18,32 +19,41 @@ from plotly.offline import get_plotlyjs
 from synthetic_run import HOSTILE, write_synthetic_run
 from typer.testing import CliRunner
 
-from gfobench.benchmarks import paper, reporting, store
+from gfobench.benchmarks import paper, reporting, sections, store
 from gfobench.benchmarks.cli import app
-from gfobench.report import Panel, Plot, Report, Section, Table, Trace, figures, html, write_report
+from gfobench.benchmarks.sections.base import Body, ReportSection, plain
+from gfobench.report import (
+    Panel,
+    Paragraph,
+    Plot,
+    Report,
+    Section,
+    Table,
+    Trace,
+    figures,
+    html,
+    write_report,
+)
+
+#: the report's page, whose table of sections pins every key, title and CSV file
+DOCS = Path(__file__).resolve().parent.parent / "docs" / "report.md"
+TABLE_HEAD = "| key | section (its title) | CSV files |\n|---|---|---|\n"
+
+
+def docs_sections() -> list[tuple[str, str, tuple[str, ...]]]:
+    """(key, title, CSV files) of every row of docs/report.md's table of sections."""
+    text = DOCS.read_text(encoding="utf-8")
+    rows = []
+    for line in text.split(TABLE_HEAD)[1].split("\n\n")[0].splitlines():
+        key, title, files = (cell.strip() for cell in line.strip("|").split("|"))
+        rows.append((key.strip("`"), title, tuple(re.findall(r"`([a-z0-9_]+)`", files))))
+    return rows
+
 
 #: (id, title) of every section, in order: stable so that two reports diff
-SECTIONS = (
-    ("run", "The run"),
-    ("summary", "Summary per solver"),
-    ("agreement", "Agreement per formulation"),
-    ("feasibility", "Feasibility"),
-    ("timing", "Timing"),
-    ("scaling", "Scaling"),
-    ("paper", "The paper: the two-disk hand (§7)"),
-    ("published", "Published values and other grasp-force problems"),
-    ("dataset", "Your grasp files"),
-)
+SECTIONS = tuple((key, title) for key, title, _ in docs_sections())
 #: every CSV a report writes, whatever the run holds
-TABLES = {
-    "run", "packages", "solvers", "unsupported", "summary", "agreement_worst", "agreement",
-    "references_uncertain",
-    "feasibility_confusion", "feasibility_wrong", "feasibility_paper_procedure", "timing",
-    "timing_cold_warm", "scaling_slopes", "scaling", "paper_twodisk", "paper_plateaus",
-    "paper_tracking_errors", "paper_update_times", "paper_claims", "published_values",
-    "logdet_v0",
-    "dataset",
-}
+TABLES = {name for _, _, files in docs_sections() for name in files}
 
 
 def report_cli(*args: str):
@@ -93,6 +103,47 @@ def test_sections_present_in_order_with_stable_titles(rendered):
     assert tuple(found) == SECTIONS
 
 
+def test_the_list_of_sections_is_the_docs_table(synthetic):
+    assert tuple((s.key, s.title) for s in sections.SECTIONS) == SECTIONS
+    assert sections.SECTION_KEYS == tuple(key for key, _ in SECTIONS)
+    report = reporting.build_report(store.load_run(synthetic))
+    written = [(s.key, s.title, tuple(b.key for b in s.blocks if isinstance(b, Table)))
+               for s in report.sections]
+    assert written == docs_sections()
+
+
+def test_the_docs_describe_the_sections_in_order():
+    text = DOCS.read_text(encoding="utf-8").split("## Sections")[1].split("\n## ")[0]
+    named = re.findall(r"^\d+\. \*\*([^*]+)\*\*", text, flags=re.M)
+    assert len(named) == len(sections.SECTIONS)
+    for name, section in zip(named, sections.SECTIONS, strict=True):
+        assert section.title.startswith(name), (name, section.title)
+
+
+def _solves_per_solver(run: sections.RunTables) -> Body:
+    """A section made the way a real one is: a table computed from the run's results."""
+    counts = run.results.groupby("solver").size().rename("solves").reset_index()
+    return Body((Paragraph("Solves per solver."),
+                 Table("extra_solves", "Solves per solver", counts)),
+                empty="" if len(counts) else "No solves.")
+
+
+def test_a_section_registered_in_the_list_shows_in_the_report(synthetic, tmp_path,
+                                                               monkeypatch):
+    extra = ReportSection("extra", "Solves per solver, an extra section", _solves_per_solver)
+    monkeypatch.setattr(sections, "SECTIONS", (*sections.SECTIONS[:2], extra,
+                                               *sections.SECTIONS[2:]))
+    result = report_cli(synthetic, "-o", tmp_path)
+    assert result.exit_code == 0, result.output
+    page = (tmp_path / "index.html").read_text(encoding="utf-8")
+    found = re.findall(r'<section id="([^"]+)">\s*<h2>([^<]+)</h2>', page)
+    assert tuple(found) == (*SECTIONS[:2], ("extra", extra.title), *SECTIONS[2:])
+    counts = pd.read_csv(tmp_path / "extra_solves.csv")
+    results = pd.read_csv(synthetic / "results.csv")
+    assert dict(zip(counts["solver"], counts["solves"], strict=True)) == \
+        results.groupby("solver").size().to_dict()
+
+
 def test_no_remote_script_or_link_sources(rendered):
     _, _, page = rendered
     tags = re.findall(r"<(?:script|link|img|iframe)\b[^>]*>", page, flags=re.I)
@@ -131,8 +182,8 @@ def test_instance_names_are_escaped(rendered):
 
 def test_the_paper_numbers_are_compared_with_every_quantity(synthetic):
     run = store.load_run(synthetic)
-    results, forces = reporting.plain(run.results), reporting.plain(run.forces)
-    tracking = reporting.plain(run.tracking)
+    results, forces = plain(run.results), plain(run.forces)
+    tracking = plain(run.tracking)
     static = paper.twodisk_optimum(results, forces)
     assert static.groupby("instance")["solver"].first().eq("barrier:newton").all()
     rest = static[static["instance"] == "twodisk-rest"].iloc[0]
@@ -149,7 +200,7 @@ def test_the_paper_numbers_are_compared_with_every_quantity(synthetic):
 
 
 def test_tracking_errors_and_update_times(synthetic):
-    tracking = reporting.plain(store.load_run(synthetic).tracking)
+    tracking = plain(store.load_run(synthetic).tracking)
     errors = paper.tracking_errors(tracking)
     assert len(errors) == 3 * 2 * 2
     rest = errors[errors["profile"] == "rest"]

@@ -1,4 +1,4 @@
-"""The report's section on users' grasp files (``--dataset``, files in ``--instances``).
+"""Your grasp files: the users' instances (``--dataset``, files in ``--instances``).
 
 One row per user instance: its file, name, content hash, contacts and models, the ground
 truth of the margin solve and each solver's verdict (first cold solve; ``not run`` where
@@ -10,10 +10,11 @@ from __future__ import annotations
 
 import pandas as pd
 
-from gfobench.report import Paragraph, Section, Table
+from gfobench.report import Paragraph, Table
 
-from . import metrics
-from .datasets import USER_FAMILY
+from .. import metrics
+from ..datasets import USER_FAMILY
+from .base import Body, RunTables
 
 #: what a cell says for a solver that does not support the instance's contact models
 NOT_RUN = "not run"
@@ -50,12 +51,10 @@ def dataset_table(meta: dict, results: pd.DataFrame) -> pd.DataFrame:
     return rows.reset_index()[["file", *base[1:], *solvers]].sort_values("file")
 
 
-def dataset_section(meta: dict, results: pd.DataFrame) -> Section:
+def body(run: RunTables) -> Body:
     """Users' grasp files: every one with its label and each solver's verdict."""
-    table = dataset_table(meta, results)
-    return Section(
-        "dataset",
-        "Your grasp files",
+    table = dataset_table(run.meta, run.results)
+    return Body(
         (
             Paragraph(
                 "Each user instance is identified by its name and the hash of its content; "
