@@ -22,7 +22,7 @@ def open_run(path):
 
 def __getattr__(name: str):
     if name in ("run_suite", "RunRefused"):
-        from .cli import run
+        from . import suite_run
 
-        return getattr(run, name)
+        return getattr(suite_run, name)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

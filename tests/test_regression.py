@@ -233,7 +233,7 @@ def test_check_command_refuses_a_missing_folder(tmp_path):
 
 
 def test_the_baseline_resolves_relative_to_the_repository(steady_run, tmp_path, monkeypatch):
-    from gfobench.benchmarks.cli.run import resolve_baseline
+    from gfobench.benchmarks.cli.check import resolve_baseline
 
     monkeypatch.chdir(tmp_path)
     found = resolve_baseline(__import__("pathlib").Path("results/baseline"))

@@ -20,9 +20,8 @@ from pathlib import Path
 import pytest
 from typer.testing import CliRunner
 
-from gfobench.benchmarks import store
+from gfobench.benchmarks import store, suite_run
 from gfobench.benchmarks.cli import app
-from gfobench.benchmarks.cli import run as cli_run
 from gfobench.benchmarks.plan import solve_key
 
 TESTS = Path(__file__).resolve().parent
@@ -310,6 +309,6 @@ def test_both_forms_broken_names_both(run_copy):
 
 def test_the_documented_ranges_are_the_enforced_ones():
     text = (TESTS.parent / "docs" / "runs.md").read_text(encoding="utf-8")
-    assert f"1 to {cli_run.REPEATS_MAX}" in text
-    assert f"{cli_run.FORCED_JOBS_MAX}" in text and "--force-jobs" in text
-    assert f"{cli_run.TIME_LIMIT_MAX_S:g} s" in text
+    assert f"1 to {suite_run.REPEATS_MAX}" in text
+    assert f"{suite_run.FORCED_JOBS_MAX}" in text and "--force-jobs" in text
+    assert f"{suite_run.TIME_LIMIT_MAX_S:g} s" in text

@@ -20,7 +20,7 @@ app = typer.Typer(
 )
 
 #: modules of this package that add commands, in help order
-COMMAND_MODULES = ("problems", "solve", "run", "report", "compare")
+COMMAND_MODULES = ("problems", "solve", "run", "check", "report", "compare")
 
 for _name in COMMAND_MODULES:
     try:
