@@ -47,8 +47,8 @@ def _run_facts(info: dict, results: pd.DataFrame) -> list[Highlight]:
 
 
 def body(run: RunTables) -> Body:
-    """The run (``meta`` is its run.json): date, commit, machine, package versions,
-    profiles, parallelism."""
+    """The run, from its run.json and results: date, commit, machine, package versions,
+    accuracy settings, parallelism."""
     meta, results = run.meta, run.results
     rows: list[tuple[str, str]] = []
     info = {k: v for k, v in meta.items() if k not in ("solvers", "unsupported")}

@@ -11,6 +11,7 @@ from gfobench.report import Panel, Paragraph, Plot, Table, Trace
 from .. import metrics
 from .base import Body, RunTables, formulation_order
 
+#: the bars of cold and of warm solve times
 COLD_COLOR, WARM_COLOR = "#2f6fbd", "#e07a1f"
 
 
