@@ -26,7 +26,7 @@ def _key_error_text(error: KeyError) -> str:
 
 def _lookup(name: str) -> tuple[object, list[str]]:
     """The built-in instance, family or load-ratio member ``name``, or None and the fault."""
-    from gfobench.benchmarks import load_ratio
+    from gfobench.problems import load_ratio
 
     try:
         return load_ratio.build(name), []

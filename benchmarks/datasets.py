@@ -72,9 +72,7 @@ def rebuild(document: dict, file: str) -> Grasp:
 
 def _reserved(name: str) -> str | None:
     """Why ``name`` cannot name a user instance (None: it can)."""
-    from gfobench.problems import families, instances
-
-    from . import load_ratio
+    from gfobench.problems import families, instances, load_ratio
 
     if "|" in name or ";" in name:
         return "must not hold '|' or ';' (run keys and section lists use them)"

@@ -51,8 +51,7 @@ KINDS = ("value", "scale", "key", "drop", "type", "structure", "bytes")
 
 def seed_documents() -> list[dict]:
     """The ``gfobench.grasp/1`` documents of :data:`SEEDS` (SI units)."""
-    from gfobench.benchmarks import load_ratio
-    from gfobench.problems import io
+    from gfobench.problems import io, load_ratio
 
     return [io.to_dict(load_ratio.build(name)) for name in SEEDS]
 

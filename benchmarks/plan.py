@@ -191,9 +191,7 @@ def _sections(suite: S.Suite, wanted: list[str] | None,
 def instance_meta(name: str, grasp: Grasp, user: bool = False) -> dict:
     """The row columns of an instance: hash, family, base, size, models, ratio, label
     (``user``: a user file's instance, family ``user``)."""
-    from gfobench.problems import families
-
-    from . import load_ratio
+    from gfobench.problems import families, load_ratio
 
     if user:
         return {"instance": name, "instance_hash": grasp.content_hash,
@@ -216,7 +214,7 @@ def instance_meta(name: str, grasp: Grasp, user: bool = False) -> dict:
 
 def _build(names: Sequence[str], faults: list[str],
            users: dict[str, UserInstance]) -> dict[str, Grasp]:
-    from . import load_ratio
+    from gfobench.problems import load_ratio
 
     grasps = {}
     for name in names:

@@ -113,14 +113,14 @@ def _margin_clarabel(grasp: Grasp, tol: float):
     import clarabel
 
     from gfobench.problems.conic import certificate_from_duals, conic_constraints
-    from gfobench.solvers import profiles
+    from gfobench.solvers import backend_settings
 
     data = conic_constraints(grasp, margin="shared")
     q = np.zeros(data.n_var)
     q[data.n_t] = -1.0
     settings = clarabel.DefaultSettings()
     settings.verbose = False
-    for option in profiles.tolerances("clarabel", SETTINGS):
+    for option in backend_settings.tolerances("clarabel", SETTINGS):
         setattr(settings, option, tol)
     solution = clarabel.DefaultSolver(sp.csc_matrix((data.n_var, data.n_var)), q, data.A,
                                       data.b, data.clarabel_cones(), settings).solve()

@@ -2,7 +2,7 @@
 fingers need (``gfobench analyze F --direction dx,dy,dz[,mx,my,mz]``).
 
 * Largest load: λ_max = max λ s.t. G t + λ d̂ = 0, σ_ij(t) ≤ 0 (one SOCP,
-  :func:`gfobench.benchmarks.load_ratio.max_load`), d̂ = d/‖d‖ the given direction
+  :func:`gfobench.problems.load_ratio.max_load`), d̂ = d/‖d‖ the given direction
   (force [N] then optional torque [N·m] components) made unit; the grasp's own wrench is
   replaced by the load. A direction with a part outside range(G) cannot be held by any
   λ > 0: λ_max is 0 then.
@@ -18,9 +18,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from gfobench.problems import Grasp
-
-from . import load_ratio
+from gfobench.problems import Grasp, load_ratio
 
 #: the solvers of the least forces
 SIZING_SOLVERS = {"max_normal_force": "minmax-normal:clarabel-direct",

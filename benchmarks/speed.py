@@ -102,7 +102,7 @@ def side_by_side(build, repeats: int) -> dict:
 
 def sphere_member(n: int) -> str:
     """The half-load member of the first sphere base with n contacts that can carry one."""
-    from gfobench.benchmarks import load_ratio
+    from gfobench.problems import load_ratio
 
     for seed in range(50):
         name = f"sphere-n{n}-s{seed}-lr0.5"
@@ -116,7 +116,7 @@ def sphere_member(n: int) -> str:
 
 def single_solves(repeats: int) -> list[dict]:
     """One row per instance: ours, Clarabel's, Clarabel-direct's times and the ratio."""
-    from gfobench.benchmarks import load_ratio
+    from gfobench.problems import load_ratio
 
     cases = [(name, lambda name=name: instances.build(name), 2)
              for name in ("twodisk-rest", "twodisk-w1", "twodisk-w2")]
@@ -141,7 +141,7 @@ def single_solves(repeats: int) -> list[dict]:
 def infeasible_solves(repeats: int) -> list[dict]:
     """One row per infeasible member: ``barrier:newton``'s median wall time and verdict
     beside ``margin:clarabel-direct``'s own solve time and ``barrier:newton-phase1``'s."""
-    from gfobench.benchmarks import load_ratio
+    from gfobench.problems import load_ratio
 
     ids = ("barrier:newton", "margin:clarabel-direct", "barrier:newton-phase1")
     solvers = {i: get(i) for i in ids if i in available()}
@@ -199,7 +199,7 @@ def osqp_update_time(grasp, wrenches: np.ndarray) -> float:
     import osqp
     import scipy.sparse as sp
 
-    from gfobench.solvers import profiles
+    from gfobench.solvers import backend_settings
     from gfobench.solvers.pyramid import pyramid_rows
 
     rows = pyramid_rows(grasp, "inner", 8)
@@ -215,7 +215,8 @@ def osqp_update_time(grasp, wrenches: np.ndarray) -> float:
     problem = osqp.OSQP()
     lower, upper = bounds(wrenches[0])
     problem.setup(sp.identity(grasp.size, format="csc"), np.zeros(grasp.size), A, lower, upper,
-                  verbose=False, warm_starting=True, **profiles.tolerances("osqp", "default"))
+                  verbose=False, warm_starting=True,
+                  **backend_settings.tolerances("osqp", "default"))
     problem.solve()
     times = []
     for w in wrenches:

@@ -12,9 +12,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from gfobench.problems import families
-
-from . import load_ratio
+from gfobench.problems import families, load_ratio
 
 #: the sections a report has, in its order
 SECTION_NAMES = ("agreement", "feasibility", "scaling", "perf", "paper", "objectives")

@@ -2,7 +2,7 @@
 
 A solver class lists the records of the backends it runs on (its ``backends``); a record
 names the distribution whose version a run records, its row of the accuracy table
-(:data:`gfobench.solvers.profiles.TOLERANCES`), whether its answers must agree (the
+(:data:`gfobench.solvers.backend_settings.TOLERANCES`), whether its answers must agree (the
 interior-point methods) and the backend's own options a caller may pass through. The
 options the accuracy level or the time limit sets are not among them: they are refused
 with that reason (:meth:`gfobench.solvers.base.Solver.reserved_options`).

@@ -21,7 +21,7 @@ import numpy as np
 from gfobench.problems import Grasp
 from gfobench.problems.check import Certificate
 
-from . import profiles
+from . import backend_settings
 from .formulations import FORMULATIONS, Formulation, formulation
 from .options import Option, spec_text, validate
 
@@ -42,7 +42,7 @@ class Backend:
     Attributes
     ----------
     package : the distribution whose version a run records (None: nothing to record).
-    accuracy : the backend's row of :data:`gfobench.solvers.profiles.TOLERANCES`, which
+    accuracy : the backend's row of :data:`gfobench.solvers.backend_settings.TOLERANCES`, which
         maps the accuracy levels onto its options (None: the solver maps them itself).
     must_agree : whether its answers are held to the agreement tolerance (interior-point
         methods); the others' gaps are measured only.
@@ -176,9 +176,9 @@ class Solver:
         if accuracy is None:
             return {}
         reserved = {name: "the accuracy level (--settings low, default or high) sets it"
-                    for name in profiles.TOLERANCES.get(accuracy, {})}
+                    for name in backend_settings.TOLERANCES.get(accuracy, {})}
         return reserved | {name: "the time limit (--time-limit) sets it"
-                           for name in profiles.TIME_LIMIT_OPTIONS.get(accuracy, ())}
+                           for name in backend_settings.TIME_LIMIT_OPTIONS.get(accuracy, ())}
 
     @classmethod
     def formulation_record(cls) -> Formulation:

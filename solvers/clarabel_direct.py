@@ -32,7 +32,7 @@ import scipy.sparse as sp
 from gfobench.problems import Grasp
 from gfobench.problems.conic import ConicData, certificate_from_duals, conic_constraints
 
-from . import common, profiles
+from . import backend_settings, common
 from .backends import CLARABEL
 from .base import Result, Solver
 
@@ -67,7 +67,8 @@ def clarabel_settings(profile: str, time_limit: float | None,
     settings = clarabel.DefaultSettings()
     settings.verbose = False
     settings.presolve_enable = False
-    for name, value in {**profiles.tolerances("clarabel", profile), **(native or {})}.items():
+    options = backend_settings.tolerances("clarabel", profile) | (native or {})
+    for name, value in options.items():
         setattr(settings, name, value)
     settings.time_limit = float("inf") if time_limit is None else float(time_limit)
     return settings
@@ -115,7 +116,7 @@ class _ClarabelSolver(Solver):
         setup = time.perf_counter() - start
         solution = model.solver.solve()
         iterations, solve_time = int(solution.iterations), float(solution.solve_time)
-        level = profiles.tolerances("clarabel", settings)["tol_feas"]
+        level = backend_settings.tolerances("clarabel", settings)["tol_feas"]
         if str(solution.status) == "AlmostSolved" and model.settings.tol_feas < level:
             # the stricter feasibility could not be reached: the answer at the level's own
             # (judged by the checker and the reference like any other)
@@ -132,7 +133,7 @@ class _ClarabelSolver(Solver):
             "iterations": iterations,
             "setup_time_s": setup,
             "solve_time_s": solve_time,
-            "info": {"raw_status": raw, "backend_options": profiles.tolerances(
+            "info": {"raw_status": raw, "backend_options": backend_settings.tolerances(
                 "clarabel", settings) | {"tol_feas": model.settings.tol_feas}
                 | self.native_options(), "model_built": built},
         }

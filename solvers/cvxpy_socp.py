@@ -16,7 +16,7 @@ are cached per structure (:func:`gfobench.solvers.common.structure_key`).
   the cost Σ ω_ij/(2f²) · z_ij^(−2) of order 1e5 on ``nosecone``, end ``optimal`` at a
   point whose equilibrium residual the checker rejects (``docs/solvers.md``).
 
-Options: the profile's tolerances (:mod:`gfobench.solvers.profiles`), the backend's own
+Options: the profile's tolerances (:mod:`gfobench.solvers.backend_settings`), the backend's own
 options a caller gave (:mod:`gfobench.solvers.backends`), the time limit where the backend
 has one (ECOS has none: a solve that ran past the limit is reported
 ``timeout`` afterwards). A solve with ``warm_start`` given (its forces are not used) asks
@@ -40,7 +40,7 @@ import scipy.sparse as sp
 from gfobench.problems import Grasp
 from gfobench.problems.conic import ConicData, certificate_from_duals, conic_constraints
 
-from . import common, profiles
+from . import backend_settings, common
 from .backends import CLARABEL, ECOS, SCS
 from .base import Result, Solver
 
@@ -198,8 +198,8 @@ class _CvxpySolver(Solver):
             return common.outside_range(self.id, grasp)
         model, built = self._model(grasp)
         model.rhs.value = -np.asarray(grasp.equilibrium.wr)
-        options = profiles.tolerances(self.backend, settings) | self.native_options()
-        options |= profiles.time_limit_options(self.backend, time_limit) \
+        options = backend_settings.tolerances(self.backend, settings) | self.native_options()
+        options |= backend_settings.time_limit_options(self.backend, time_limit) \
             if time_limit is not None else NO_TIME_LIMIT.get(self.backend, {})
         problem = model.problem
         start = time.perf_counter()
@@ -255,7 +255,7 @@ class _CvxpySolver(Solver):
         marker = TIMEOUT_MARKERS.get(self.backend)
         if marker is not None and marker in raw:
             return "timeout"
-        if not profiles.has_time_limit(self.backend) and time_limit is not None \
+        if not backend_settings.has_time_limit(self.backend) and time_limit is not None \
                 and elapsed > time_limit:
             return "timeout"
         if status == cp.OPTIMAL:

@@ -41,7 +41,7 @@ from gfobench.problems.contacts import FRICTIONLESS, SOFT, friction_alpha
 from gfobench.problems.cost import KAPPA_REL
 from gfobench.problems.evaluate import constraint_values
 
-from . import common, profiles
+from . import backend_settings, common
 from .backends import IPOPT
 from .base import Result, Solver
 
@@ -164,8 +164,8 @@ class _IpoptSolver(Solver):
         s = ca.SX.sym("s", k)
         p = ca.SX.sym("p", eq.rank)
         g = ca.vertcat(ca.mtimes(ca.DM(eq.Gr), t) + p, sigma + s)
-        options = profiles.tolerances("ipopt", settings)
-        options |= profiles.time_limit_options("ipopt", time_limit)
+        options = backend_settings.tolerances("ipopt", settings)
+        options |= backend_settings.time_limit_options("ipopt", time_limit)
         options |= {"print_level": 0, "sb": "yes"} | self.native_options()
         solver = ca.nlpsol(
             "gfo", "ipopt",
@@ -204,7 +204,7 @@ class _IpoptSolver(Solver):
             "setup_time_s": setup,
             "solve_time_s": float(stats["t_wall_total"]),
             "info": {"raw_status": raw, "model_built": built,
-                     "backend_options": profiles.tolerances("ipopt", settings)
+                     "backend_options": backend_settings.tolerances("ipopt", settings)
                      | self.native_options()},
         }
         return common.conclude(

@@ -32,7 +32,7 @@ import scipy.sparse as sp
 
 from gfobench.problems import Grasp
 
-from . import profiles
+from . import backend_settings
 from .backends import CLARABEL, HIGHS
 from .base import Result, Solver
 from .common import outside_range, structure_key
@@ -158,8 +158,8 @@ def highs_margin(
     elif rank:
         highs.changeRowsBounds(rank, np.arange(rank, dtype=np.int32), -wr, -wr)
     for name, value in {
-        **profiles.tolerances("highs", settings),
-        **profiles.time_limit_options("highs", time_limit),
+        **backend_settings.tolerances("highs", settings),
+        **backend_settings.time_limit_options("highs", time_limit),
         **(native or {}),
     }.items():
         highs.setOptionValue(name, value)
@@ -205,8 +205,8 @@ def clarabel_margin(
     options = clarabel.DefaultSettings()
     options.verbose = False
     for name, value in {
-        **profiles.tolerances("clarabel", settings),
-        **profiles.time_limit_options("clarabel", time_limit),
+        **backend_settings.tolerances("clarabel", settings),
+        **backend_settings.time_limit_options("clarabel", time_limit),
         **(native or {}),
     }.items():
         setattr(options, name, value)

@@ -25,7 +25,7 @@ import numpy as np
 
 from gfobench.problems.conic import normal_force_weights
 
-from . import profiles
+from . import backend_settings
 from .backends import HIGHS
 from .base import Result, Solver
 from .common import outside_range
@@ -66,8 +66,8 @@ class PyramidNormal(Solver):
         rows = pyramid_rows(grasp, "inner", self.facets)
         A = sp.vstack([sp.csr_matrix(grasp.equilibrium.Gr), rows.C], format="csc")
         highs = pyramid_lp_highs(grasp, rows, A, normal_force_weights(grasp))
-        for name, value in {**profiles.tolerances("highs", settings),
-                            **profiles.time_limit_options("highs", time_limit),
+        for name, value in {**backend_settings.tolerances("highs", settings),
+                            **backend_settings.time_limit_options("highs", time_limit),
                             **self.native_options()}.items():
             highs.setOptionValue(name, value)
         setup = time.perf_counter() - start

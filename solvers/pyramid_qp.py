@@ -41,7 +41,7 @@ import scipy.sparse as sp
 
 from gfobench.problems import Grasp
 
-from . import profiles
+from . import backend_settings
 from .backends import CLARABEL, DAQP, HIGHS, OSQP, PIQP, PROXQP, QUADPROG
 from .base import Result, Solver
 from .common import outside_range
@@ -171,8 +171,8 @@ class PyramidQP(Solver):
         rows = pyramid_rows(grasp, "inner", self.facets)
         problem = qp_problem(grasp, rows, backend in DENSE)
         options = {
-            **profiles.tolerances(backend, settings),
-            **profiles.time_limit_options(backend, time_limit),
+            **backend_settings.tolerances(backend, settings),
+            **backend_settings.time_limit_options(backend, time_limit),
             **EXTRA_OPTIONS.get(backend, {}),
             **{o.name: self.options[o.name] for o in self.facts.native
                if o.name in self.options},

@@ -23,7 +23,7 @@ import os
 from importlib import metadata
 from typing import Any
 
-from . import profiles
+from . import backend_settings
 from .base import Backend, Solver
 from .formulations import FORMULATIONS
 from .options import OptionError, expand
@@ -107,9 +107,9 @@ def check_class(solver_id: str, cls: type, fixed: dict) -> None:
         raise fault(f"backend {backend!r} is not among its declared backends "
                     f"({', '.join(cls.backends) or 'none'})")
     accuracy = cls.backends[backend].accuracy
-    if accuracy is not None and accuracy not in profiles.TOLERANCES:
+    if accuracy is not None and accuracy not in backend_settings.TOLERANCES:
         raise fault(f"backend {backend!r} names accuracy row {accuracy!r}, which "
-                    "gfobench.solvers.profiles.TOLERANCES lacks (add the row there)")
+                    "gfobench.solvers.backend_settings.TOLERANCES lacks (add the row there)")
 
 
 def register(cls: type[Solver], **fixed: Any) -> str:

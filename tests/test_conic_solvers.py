@@ -25,11 +25,11 @@ from gfobench.problems.check import PROFILE_TOL, CheckReport, check
 from gfobench.solvers import (
     STATUSES,
     Result,
+    backend_settings,
     clarabel_direct,
     common,
     cvxpy_socp,
     get,
-    profiles,
 )
 from gfobench.solvers.registry import installed
 
@@ -82,42 +82,42 @@ def test_profiles_map_the_three_tolerances_onto_every_backend():
     """Each backend is asked for the profile's backend tolerance (a tenth of the judged
     objective tolerance); absolute duality-gap tolerances are that times ABS_GAP_FACTOR."""
     absolute = {("clarabel", "tol_gap_abs"), ("ecos", "abstol")}
-    for backend, table in profiles.TOLERANCES.items():
+    for backend, table in backend_settings.TOLERANCES.items():
         for profile in PROFILE_TOL:
-            tol = profiles.BACKEND_TOL[profile]
-            options = profiles.tolerances(backend, profile)
+            tol = backend_settings.BACKEND_TOL[profile]
+            options = backend_settings.tolerances(backend, profile)
             assert set(options) == set(table)
             for name, value in options.items():
                 if (backend, name) in absolute:
-                    assert value == pytest.approx(tol * profiles.ABS_GAP_FACTOR)
+                    assert value == pytest.approx(tol * backend_settings.ABS_GAP_FACTOR)
                 elif name != "bound_relax_factor":
                     assert value == tol, (backend, profile, name)
-    assert profiles.tolerances("ipopt", "high")["bound_relax_factor"] == 0.0
-    assert profiles.tolerances("ipopt", "default")["bound_relax_factor"] == 1e-8
-    assert profiles.tolerances("quadprog", "high") == {}
+    assert backend_settings.tolerances("ipopt", "high")["bound_relax_factor"] == 0.0
+    assert backend_settings.tolerances("ipopt", "default")["bound_relax_factor"] == 1e-8
+    assert backend_settings.tolerances("quadprog", "high") == {}
 
 
 def test_the_docs_print_the_profile_table():
     text = (Path(__file__).parents[1] / "docs" / "solvers.md").read_text()
-    for backend, table in profiles.TOLERANCES.items():
+    for backend, table in backend_settings.TOLERANCES.items():
         for name, values in table.items():
             row = f"| {backend} | `{name}` | " + " | ".join(f"{v:g}" for v in values) + " |"
             assert row in text, row
-    for backend, names in profiles.TIME_LIMIT_OPTIONS.items():
+    for backend, names in backend_settings.TIME_LIMIT_OPTIONS.items():
         assert f"| {backend} | " + ", ".join(f"`{n}`" for n in names) + " |" in text
 
 
 def test_profiles_refuse_unknown_names_and_map_time_limits():
     with pytest.raises(KeyError):
-        profiles.tolerances("gurobi", "default")
+        backend_settings.tolerances("gurobi", "default")
     with pytest.raises(ValueError):
-        profiles.tolerances("clarabel", "medium")
-    assert profiles.time_limit_options("clarabel", 2) == {"time_limit": 2.0}
-    assert profiles.time_limit_options("ipopt", 3.0) == {"max_cpu_time": 3.0,
+        backend_settings.tolerances("clarabel", "medium")
+    assert backend_settings.time_limit_options("clarabel", 2) == {"time_limit": 2.0}
+    assert backend_settings.time_limit_options("ipopt", 3.0) == {"max_cpu_time": 3.0,
                                                          "max_wall_time": 3.0}
-    assert profiles.time_limit_options("ecos", 1.0) == {}
-    assert profiles.time_limit_options("clarabel", None) == {}
-    assert not profiles.has_time_limit("ecos") and profiles.has_time_limit("scs")
+    assert backend_settings.time_limit_options("ecos", 1.0) == {}
+    assert backend_settings.time_limit_options("clarabel", None) == {}
+    assert not backend_settings.has_time_limit("ecos") and backend_settings.has_time_limit("scs")
 
 
 # -- every solver on every built-in ---------------------------------------------------

@@ -13,8 +13,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from gfobench.benchmarks import load_ratio
-from gfobench.problems import instances
+from gfobench.problems import instances, load_ratio
 from gfobench.problems.instances import load_profile
 from gfobench.solvers import get
 from gfobench.solvers.base import Result

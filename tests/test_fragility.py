@@ -13,8 +13,8 @@ from hypothesis import strategies as st
 from test_runner import invoke
 
 from gfobench.benchmarks import fragility, store
-from gfobench.benchmarks.load_ratio import build
 from gfobench.benchmarks.worker import solve_row
+from gfobench.problems.load_ratio import build
 from gfobench.solvers import get
 
 BASELINE = Path(__file__).resolve().parents[1] / "results" / "baseline"

@@ -7,8 +7,8 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from gfobench.benchmarks import load_ratio as lr
 from gfobench.problems import instances
+from gfobench.problems import load_ratio as lr
 from gfobench.problems.families import FAMILY_IDS
 from gfobench.solvers import get
 

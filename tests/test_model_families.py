@@ -11,11 +11,11 @@ from hypothesis import given
 from hypothesis import strategies as st
 from typer.testing import CliRunner
 
-from gfobench.benchmarks import load_ratio as lr
 from gfobench.benchmarks import suites
 from gfobench.benchmarks.cli import app
 from gfobench.problems import families as fam
 from gfobench.problems import instances, load
+from gfobench.problems import load_ratio as lr
 from gfobench.problems.contacts import FRICTIONLESS, HARD, SOFT
 from gfobench.solvers import get
 

@@ -18,8 +18,7 @@ import pytest
 from hypothesis import assume, event, given, settings
 from hypothesis import strategies as st
 
-from gfobench.benchmarks import load_ratio
-from gfobench.problems import Contact, Grasp, instances
+from gfobench.problems import Contact, Grasp, instances, load_ratio
 from gfobench.problems.check import check
 from gfobench.problems.cost import phi_at
 from gfobench.problems.grasp import RECORD_FIELDS

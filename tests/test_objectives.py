@@ -13,9 +13,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from typer.testing import CliRunner
 
-from gfobench.benchmarks import load_ratio
 from gfobench.benchmarks.cli import app
-from gfobench.problems import Grasp, instances
+from gfobench.problems import Grasp, instances, load_ratio
 from gfobench.problems.check import check
 from gfobench.problems.conic import conic_constraints
 from gfobench.problems.evaluate import barrier_cost

@@ -222,7 +222,7 @@ def test_qp_infeasible_pyramids_are_infeasible_for_every_backend():
 def test_qp_infeasible_pyramids_of_a_feasible_grasp():
     # fivefinger lifted at 99 % of its largest load: exactly feasible, but the inscribed
     # 4-facet pyramids lose too much of each cone: "infeasible" about the pyramids only
-    from gfobench.benchmarks.load_ratio import member
+    from gfobench.problems.load_ratio import member
 
     grasp = member("fivefinger-lr0.99").grasp
     assert get("margin:clarabel-direct").solve(grasp).status == "optimal"

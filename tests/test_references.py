@@ -11,7 +11,6 @@ from hypothesis import strategies as st
 
 from gfobench.benchmarks import pyramid_bounds as PB
 from gfobench.benchmarks import references as R
-from gfobench.benchmarks.load_ratio import build
 from gfobench.benchmarks.metrics import OBJECTIVE_TOL, relative_gap
 from gfobench.problems import load
 from gfobench.problems.check import (
@@ -22,6 +21,7 @@ from gfobench.problems.check import (
     margin_upper_bound,
 )
 from gfobench.problems.evaluate import barrier_cost
+from gfobench.problems.load_ratio import build
 from gfobench.solvers import get
 
 GRIPS = sorted((Path(__file__).parent / "data" / "grips").glob("*.json"))

@@ -231,7 +231,7 @@ def test_suites_are_well_formed():
 
 
 def test_tracking_series_columns():
-    from gfobench.benchmarks import load_ratio
+    from gfobench.problems import load_ratio
 
     grasp = load_ratio.build("twodisk-rest")
     unit = planning.Unit("tracking|w1|0.05|paper", "tracking", "twodisk-rest", profile="w1",
@@ -266,7 +266,7 @@ def test_cold_solves_build_their_model_and_warm_ones_reuse_it(solver_id, monkeyp
     """Every cold solve of a unit runs on a fresh solver instance (its setup builds the
     model, whatever ran before in the worker); the warm ones re-solve the first cold
     solve's model. The unit runs in this process, its messages collected."""
-    from gfobench.benchmarks import load_ratio
+    from gfobench.problems import load_ratio
     from gfobench.solvers.base import Solver
 
     built = []
@@ -299,7 +299,7 @@ def test_cold_solves_build_their_model_and_warm_ones_reuse_it(solver_id, monkeyp
 
 
 def test_a_tracking_unit_runs_in_a_worker(tmp_path):
-    from gfobench.benchmarks import load_ratio
+    from gfobench.problems import load_ratio
 
     grasp = load_ratio.build(planning.TWODISK)
     unit = planning.Unit(planning.tracking_key("w1", 0.05, "predictor"), "tracking",

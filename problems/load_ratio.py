@@ -47,7 +47,7 @@ import scipy.sparse as sp
 from gfobench.problems import Grasp, instances
 from gfobench.problems import equilibrium as eq
 from gfobench.problems.conic import ConicData, conic_constraints
-from gfobench.solvers import profiles
+from gfobench.solvers import backend_settings
 
 #: the ratios of a family when none are given (docs/model.md: timing and scaling use 0.5)
 RATIOS = (0.5, 0.9, 1.1, 2.0)
@@ -173,7 +173,7 @@ def _solve_max(grasp: Grasp, data: ConicData, column: sp.csc_matrix | None) -> f
     for tol in (SOLVE_TOL, FALLBACK_TOL):
         settings = clarabel.DefaultSettings()
         settings.verbose = False
-        for option in profiles.tolerances("clarabel", "high"):
+        for option in backend_settings.tolerances("clarabel", "high"):
             setattr(settings, option, tol)
         result = clarabel.DefaultSolver(
             sp.csc_matrix((n_var, n_var)), q, A, data.b, data.clarabel_cones(), settings
