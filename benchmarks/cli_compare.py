@@ -35,19 +35,19 @@ def _ratio_lines(ratios) -> list[str]:
 
 
 def _html(comparison, out: Path) -> Path:
-    from gfobench.report import Paragraph, Report, Section, Table, write_report
+    from gfobench.report import Paragraph, Report, ReportSection, Table, write_report
 
     c = comparison
     differs = c.environment[c.environment["differs"]]
     sections = (
-        Section("times", "Solve times, B / A", (
+        ReportSection("times", "Solve times, B / A", (
             Paragraph(f"A: {c.a}. B: {c.b}. Every solve both runs made (same instance and "
                       "content, solver, settings, repeat, cold or warm); ratios above 1: B "
                       "is slower."),
             Table("compare_times", "Time ratio per solver", c.ratios,
                   "Median solve times [s] and the ratios' median, quartiles and range."),
         )),
-        Section("verdicts", "Verdicts that moved", (
+        ReportSection("verdicts", "Verdicts that moved", (
             Table("compare_verdicts", "Verdicts that moved", c.verdicts,
                   "status, checker verdict, certificate or ground truth, A → B.",
                   empty="No verdict moved."),
@@ -59,7 +59,7 @@ def _html(comparison, out: Path) -> Path:
             Table("compare_changed", "Instances whose content changed", c.changed,
                   "Not compared.", empty="None."),
         )),
-        Section("environments", "The two environments", (
+        ReportSection("environments", "The two environments", (
             Table("compare_environment_differs", "What differs", differs,
                   empty="The two runs' provenance is the same."),
             Table("compare_environment", "Everything, side by side", c.environment,

@@ -14,7 +14,7 @@ checker) or shown infeasible (``infeasible``, with no certificate or an accepted
 when any result is a solver failure (``failed``, ``timeout``, an ``optimal`` the checker
 rejects, a certificate it rejects); 2 for bad input — unknown solver id (one line listing
 the available ids), an unknown or ill-typed option (one line listing the valid ones),
-unknown profile, non-positive time limit, ``--json`` with ``--csv``, a faulty file, or a
+unknown settings, non-positive time limit, ``--json`` with ``--csv``, a faulty file, or a
 file with contact models a solver does not support — one line per fault on stderr, before
 anything is solved. Whatever a backend prints (and any Python warning) while it solves is
 silenced, at the level of the file descriptors, so only gfobench's own lines are printed.
@@ -141,7 +141,7 @@ def solve_record(grasp, result, report, file: str) -> dict:
     checker's ``barrier_cost``, ``min_margin`` and ``equilibrium_residual`` at the forces
     (null without forces, ``barrier_cost`` null where V_0 is infinite), ``check_passed``
     (false without forces), ``certificate_verified`` (false without a certificate).
-    ``info`` is the result's: the profile (``settings``), the solver's ``options`` and
+    ``info`` is the result's: the accuracy level (``settings``), the solver's ``options`` and
     what the solver reports (``barrier:newton``: κ, reductions, the Proposition that
     decided, the warm start; a backend: its raw status and options)."""
     from .store import json_safe
@@ -234,7 +234,7 @@ def solve(
         "--solver", help="Comma-separated solver specs: ids, or ids with options "
                          "(pyramid-lp:highs[facets=16]; grids as in run).")] = None,
     settings: Annotated[
-        str, typer.Option("--settings", help="Accuracy profile: low, default or high.")
+        str, typer.Option("--settings", help="Accuracy settings: low, default or high.")
     ] = "default",
     time_limit: Annotated[
         float | None, typer.Option("--time-limit", help="Time limit per solve, in seconds.")

@@ -21,7 +21,7 @@ Definitions (``docs/report.md``)
   :func:`required_solvers` must pass.
 - Time of a solver on a problem (instance × settings): the median over its solves; a
   problem it did not solve (no success, or for unlabelled instances no correct claim) is
-  scored at the time limit (shifted geometric means) or as never solved (profiles).
+  scored at the time limit (shifted geometric means) or as never solved (performance profiles).
 - Rankings (:func:`ranking`): within each formulation, feasible and infeasible instances
   apart; shifted geometric mean exp(mean(log(t + sh))) − sh with the shift sh scaled to
   the group's times (:func:`time_shift`: the median of the fastest solver's time per
@@ -43,7 +43,7 @@ TIME_SHIFT_S = 1e-3
 UNIQUE_OPTIMUM = tuple(f.name for f in FORMULATIONS.values() if f.unique_optimum)
 #: formulations maximizing their objective: the best result has the greatest objective
 MAXIMIZE = tuple(f.name for f in FORMULATIONS.values() if f.sense == "max")
-#: the relative objective tolerance of agreement per settings profile; forces agree on its
+#: the relative objective tolerance of agreement per accuracy level; forces agree on its
 #: square root: a point whose objective is within ε of a strictly convex minimum is only
 #: pinned to within about √ε (the minimum is flat to first order)
 OBJECTIVE_TOL = {"low": 1e-3, "default": 1e-6, "high": 1e-9}
@@ -54,7 +54,7 @@ PROBLEM = ["instance", "settings"]
 
 
 def objective_tol(settings: str) -> float:
-    """The relative objective tolerance of agreement at ``settings`` (a profile name; the
+    """The relative objective tolerance of agreement at ``settings`` (a settings name; the
     ``default`` one for any other settings name)."""
     return OBJECTIVE_TOL.get(str(settings), OBJECTIVE_TOL["default"])
 
@@ -315,7 +315,7 @@ def problem_times(results: pd.DataFrame, column: str = "solve_time_s",
 
 def performance_profile(results: pd.DataFrame, column: str = "solve_time_s",
                         warm: bool = False) -> pd.DataFrame:
-    """Dolan–Moré profile data: per solver, ``tau`` (ratio to the fastest solver on a
+    """performance profile data (Dolan–Moré): per solver, ``tau`` (ratio to the fastest solver on a
     problem) and ``fraction`` of its problems solved within τ times the best, one row per
     breakpoint (τ = 1 first). Problems no solver solved are left out."""
     df = problem_times(results, column, warm)

@@ -20,13 +20,12 @@ from dataclasses import dataclass, field
 
 from gfobench.problems import Grasp
 
-from . import datasets
-from . import suites as S
+from . import datasets, suites
 from .datasets import USER_FAMILY, UserInstance
 from .store import json_safe
 
 #: the two-disk hand: tracking units run on it
-TWODISK = "twodisk-rest"
+TRACKING_INSTANCE = "twodisk-rest"
 #: the ground-truth solver and its settings (docs/model.md, "Ground truth")
 TRUTH_SOLVER = "margin:clarabel"
 TRUTH_SETTINGS = "default"
@@ -170,21 +169,21 @@ def resolve_solvers(specs: Sequence[str]) -> tuple[list[str], list[str]]:
     return [name for s in REGISTRY for name in chosen.get(s, [])], faults
 
 
-def _sections(suite: S.Suite, wanted: list[str] | None,
-              dataset: list[str]) -> list[tuple[S.Section, list[str]]]:
+def _sections(suite: suites.Suite, wanted: list[str] | None,
+              dataset: list[str]) -> list[tuple[suites.SuiteSection, list[str]]]:
     """The suite's sections with their instance names, after ``--instances`` (``wanted``,
     path specs resolved to names), and the ``--dataset`` section."""
-    sections = [(section, S.instance_names(section)) for section in suite.sections]
+    sections = [(section, suites.instance_names(section)) for section in suite.sections]
     if wanted is not None:
         wanted = list(dict.fromkeys(wanted))
         kept = [(section, [n for n in names if n in wanted]) for section, names in sections]
         held = {n for _, names in kept for n in names}
         extra = [n for n in wanted if n not in held]
         if extra:
-            kept.append((S.Section("agreement", tuple(extra)), extra))
+            kept.append((suites.SuiteSection("agreement", tuple(extra)), extra))
         sections = kept
     if dataset:
-        sections.append((S.Section(S.DATASET_SECTION, tuple(dataset)), dataset))
+        sections.append((suites.SuiteSection(suites.DATASET_SECTION, tuple(dataset)), dataset))
     return [(section, names) for section, names in sections if names]
 
 
@@ -271,7 +270,7 @@ def _solve_work(sections, grasps: dict[str, Grasp], chosen: list[str] | None,
     return work, unsupported
 
 
-def plan(suite: S.Suite, request: Request, run_id: str) -> Plan:
+def plan(suite: suites.Suite, request: Request, run_id: str) -> Plan:
     """The units of ``suite`` narrowed or widened by ``request`` (PlanError on bad options):
     tracking units first, then truth units, then solve units, largest instances first."""
     from gfobench.solvers import available, get
@@ -289,7 +288,7 @@ def plan(suite: S.Suite, request: Request, run_id: str) -> Plan:
     sections = _sections(suite, None if request.instances is None else wanted,
                          [u.name for u in in_dataset])
     names = list(dict.fromkeys(n for _, ns in sections for n in ns))
-    grasps = _build([*names, TWODISK], faults, users)
+    grasps = _build([*names, TRACKING_INSTANCE], faults, users)
     if not faults and not names and not suite.tracking:
         faults.append(f"--suite {suite.name}: nothing to run"
                       + (" (give --dataset DIR)" if not suite.sections else ""))
@@ -312,10 +311,11 @@ def plan(suite: S.Suite, request: Request, run_id: str) -> Plan:
     work, unsupported = _solve_work(sections, grasps, chosen, solvers, request)
     units: list[Unit] = []
     if suite.tracking is not None and request.instances is None and request.family is None:
-        tracking_meta = {"run_id": run_id, **instance_meta(TWODISK, grasps[TWODISK])}
-        units += [Unit(tracking_key(p, dt, law), "tracking", TWODISK, profile=p, dt=dt,
+        tracking_meta = {"run_id": run_id,
+                         **instance_meta(TRACKING_INSTANCE, grasps[TRACKING_INSTANCE])}
+        units += [Unit(tracking_key(p, dt, law), "tracking", TRACKING_INSTANCE, profile=p, dt=dt,
                        law=law, time_limit=suite.tracking_time_limit, meta=tracking_meta)
-                  for p in suite.tracking.profiles for dt in suite.tracking.dts
+                  for p in suite.tracking.load_profiles for dt in suite.tracking.dts
                   for law in suite.tracking.laws]
     notes: list[str] = []
     truth_names = [n for n in in_sections if meta[n]["label_source"] is None]

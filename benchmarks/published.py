@@ -80,7 +80,7 @@ FIGURES: tuple[Figure, ...] = (
 
 def published_table(results: pd.DataFrame) -> pd.DataFrame:
     """One row per figure × solver of its formulation that solved its instance (first
-    cold solve at each profile; :data:`COLUMNS`); a figure no solver of the run answered
+    cold solve at each accuracy level; :data:`COLUMNS`); a figure no solver of the run answered
     has one row with the solver columns empty."""
     rows = []
     first = metrics.verdicts(results) if len(results) else results

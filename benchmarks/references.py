@@ -2,7 +2,7 @@
 
 Agreement (:func:`gfobench.benchmarks.metrics.agreement`) judges each answer against a
 reference computed apart from the answers under test, in the run's ``reference`` units,
-at the ``high`` profile by two independent methods (:data:`METHODS`) that must agree to
+at the ``high`` settings by two independent methods (:data:`METHODS`) that must agree to
 :data:`METHODS_TOL`, and certified by a bound proven from the grasp alone (by the
 checker, :mod:`gfobench.problems.check`, or for the pyramids by
 :mod:`gfobench.benchmarks.pyramid_bounds`):
@@ -42,7 +42,7 @@ import scipy.sparse as sp
 
 from gfobench.problems import Grasp
 from gfobench.problems.check import (
-    PROFILE_TOL,
+    SETTINGS_TOL,
     barrier_bound,
     check,
     dense_hessian,
@@ -64,7 +64,7 @@ METHODS = {
 METHODS_TOL = 1e-8
 #: a certified reference's proven gap, relative to its objective, is at most this
 CERTIFY_TOL = 5e-10
-#: Clarabel's tolerances (every one the profiles set) tried for the margin reference's
+#: Clarabel's tolerances (every one the accuracy levels set) tried for the margin reference's
 #: duals, strictest first; the one whose multipliers prove the smallest gap is kept
 CLARABEL_TOLS = (1e-12, 1e-11, 1e-10)
 #: the pyramids' facets in the reference methods (their default ``inner`` rows, m = 8)
@@ -109,7 +109,7 @@ def polish(grasp: Grasp, forces: np.ndarray, iterations: int = 30) -> np.ndarray
 
 def _margin_clarabel(grasp: Grasp, tol: float):
     """(forces, multipliers) of the margin SOCP by Clarabel with every tolerance the
-    profiles set at ``tol``, or (None, None) unless it reports ``Solved``."""
+    accuracy levels set at ``tol``, or (None, None) unless it reports ``Solved``."""
     import clarabel
 
     from gfobench.problems.conic import certificate_from_duals, conic_constraints
@@ -161,14 +161,14 @@ def pyramid_bound(grasp: Grasp, formulation: str, forces: np.ndarray,
     """
     from gfobench.solvers.pyramid import pyramid_rows
 
-    from . import pyramid_bounds as pb
+    from . import pyramid_bounds
 
     rows = pyramid_rows(grasp, "inner", PYRAMID_FACETS)
     t = np.asarray(forces, dtype=float)
     if formulation == "pyramid-qp":
-        return pb.qp_certificate(grasp, rows.C, rows.g, t)
-    radius = pb.force_radius(grasp, "inner", PYRAMID_FACETS)
-    return pb.lp_certificate(grasp, rows.C, rows.g, t, objective, radius)
+        return pyramid_bounds.qp_certificate(grasp, rows.C, rows.g, t)
+    radius = pyramid_bounds.force_radius(grasp, "inner", PYRAMID_FACETS)
+    return pyramid_bounds.lp_certificate(grasp, rows.C, rows.g, t, objective, radius)
 
 
 def _row(grasp, formulation, status, objective=None, bound=None, method_gap=None,
@@ -226,6 +226,6 @@ def reference(grasp: Grasp, formulation: str, time_limit: float | None = None) -
         status, reason = "uncertain", f"the methods differ by {gap:.2g} (> {METHODS_TOL:g})"
     elif proven is not None and not proven <= CERTIFY_TOL:
         status, reason = "uncertain", f"proven gap {proven:.2g} > {CERTIFY_TOL:g}"
-    if not check(grasp, t, tol=PROFILE_TOL[SETTINGS]).passed:
+    if not check(grasp, t, tol=SETTINGS_TOL[SETTINGS]).passed:
         status, reason = "uncertain", "the reference forces fail the checker"
     return _row(grasp, formulation, status, value, proven, gap, described, t, reason)

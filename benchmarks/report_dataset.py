@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import pandas as pd
 
-from gfobench.report import Paragraph, Section, Table
+from gfobench.report import Paragraph, ReportSection, Table
 
 from . import metrics
 from .datasets import USER_FAMILY
@@ -50,10 +50,10 @@ def dataset_table(meta: dict, results: pd.DataFrame) -> pd.DataFrame:
     return rows.reset_index()[["file", *base[1:], *solvers]].sort_values("file")
 
 
-def dataset_section(meta: dict, results: pd.DataFrame) -> Section:
+def dataset_section(meta: dict, results: pd.DataFrame) -> ReportSection:
     """Users' grasp files: every one with its label and each solver's verdict."""
     table = dataset_table(meta, results)
-    return Section(
+    return ReportSection(
         "dataset",
         "Your grasp files",
         (

@@ -22,7 +22,7 @@ from gfobench.report import (
     Paragraph,
     Plot,
     Report,
-    Section,
+    ReportSection,
     Table,
     Trace,
     write_report,
@@ -104,14 +104,14 @@ def _run_facts(info: dict, results: pd.DataFrame) -> list[Highlight]:
         Highlight("parallelism", f"{workers} × {executor.get('kind', '—')}", timings),
         Highlight("solves", f"{len(results)}",
                   f"{results['instance'].nunique()} instances × "
-                  f"{results['solver'].nunique()} solvers; profiles "
+                  f"{results['solver'].nunique()} solvers; settings "
                   + (", ".join(settings) or "—")),
     ]
 
 
-def run_section(meta: dict, results: pd.DataFrame) -> Section:
+def run_section(meta: dict, results: pd.DataFrame) -> ReportSection:
     """The run (``meta`` is its run.json): date, commit, machine, package versions,
-    profiles, parallelism."""
+    settings, parallelism."""
     rows: list[tuple[str, str]] = []
     info = {k: v for k, v in meta.items() if k not in ("solvers", "unsupported")}
     env = dict(info.pop("environment", {}) or {})
@@ -132,7 +132,7 @@ def run_section(meta: dict, results: pd.DataFrame) -> Section:
         [list(map(str, pair))[:2] for pair in meta.get("unsupported") or []],
         columns=["instance", "solver"],
     )
-    return Section(
+    return ReportSection(
         "run",
         "The run",
         (
@@ -159,7 +159,7 @@ LAW_COLORS = {
 EXACT_COLOR = "#22303c"
 CLAIM_COLOR = "#c03a5b"
 FIGURE_NUMBERS = {"rest": 4, "w1": 5, "w2": 6}
-PROFILE_TITLES = {"rest": "at rest", "w1": "under w1 = (0, 0, −10 N)",
+LOAD_PROFILE_TITLES = {"rest": "at rest", "w1": "under w1 = (0, 0, −10 N)",
                   "w2": "under w2 = (−6 N, 0, 0)"}
 #: tracking panels: (column of the tracked value, its exact column, contact or None, title)
 TRACKING_PANELS = (
@@ -215,7 +215,7 @@ def tracking_plot(tracking: pd.DataFrame, profile: str) -> Plot:
     number = FIGURE_NUMBERS[profile]
     return Plot(
         f"paper-fig{number}-{profile}",
-        f"Fig. {number} reproduced: two-disk hand {PROFILE_TITLES[profile]}, 25 s",
+        f"Fig. {number} reproduced: two-disk hand {LOAD_PROFILE_TITLES[profile]}, 25 s",
         panels,
         tuple(traces) if len(data) else (),
         caption=(
@@ -244,7 +244,7 @@ def _paper_highlights(claims: pd.DataFrame, plateaus: pd.DataFrame,
         if row["closest"]:
             note += f"; closest: {row['closest']}"
         items.append(Highlight(
-            f"squeeze {PROFILE_TITLES[claim.profile].split(' = ')[0]}", value, note,
+            f"squeeze {LOAD_PROFILE_TITLES[claim.profile].split(' = ')[0]}", value, note,
         ))
     if len(updates):
         fastest = updates.sort_values("median_us").iloc[0]
@@ -256,7 +256,7 @@ def _paper_highlights(claims: pd.DataFrame, plateaus: pd.DataFrame,
 
 
 def paper_section(results: pd.DataFrame, forces: pd.DataFrame,
-                  tracking: pd.DataFrame) -> Section:
+                  tracking: pd.DataFrame) -> ReportSection:
     """The paper: the two-disk optimum, Figs. 4–6 from the tracking data, tracking errors,
     time per update and the claims table."""
     static = paper.twodisk_optimum(results, forces)
@@ -294,7 +294,7 @@ def paper_section(results: pd.DataFrame, forces: pd.DataFrame,
               "what gfobench does about each (docs/errata.md in the gfobench sources)."),
     ]
     has_data = len(static) or len(tracking)
-    return Section(
+    return ReportSection(
         "paper",
         "The paper: the two-disk hand (§7)",
         tuple(blocks),
@@ -346,7 +346,7 @@ def _agreement_headline(references: pd.DataFrame | None, results: pd.DataFrame,
 
 
 def summary_section(results: pd.DataFrame, forces: pd.DataFrame,
-                    references: pd.DataFrame | None = None) -> Section:
+                    references: pd.DataFrame | None = None) -> ReportSection:
     """Summary per solver, sortable, with its rates drawn."""
     table = summary_table(results, forces, references)
     traces = (
@@ -365,7 +365,7 @@ def summary_section(results: pd.DataFrame, forces: pd.DataFrame,
                       f"of {int(scored.sum())} solvers scored on labelled instances"),
             _agreement_headline(references, results, forces),
         ]
-    return Section(
+    return ReportSection(
         "summary",
         "Summary per solver",
         (
@@ -392,7 +392,7 @@ def summary_section(results: pd.DataFrame, forces: pd.DataFrame,
 
 
 def agreement_section(results: pd.DataFrame, forces: pd.DataFrame,
-                      references: pd.DataFrame | None = None) -> Section:
+                      references: pd.DataFrame | None = None) -> ReportSection:
     """Agreement per formulation against the certified references."""
     table = metrics.agreement(results, forces, references)
     worst = metrics.agreement_summary(table)
@@ -417,7 +417,7 @@ def agreement_section(results: pd.DataFrame, forces: pd.DataFrame,
     unusable = refs[~refs["status"].isin(["certified", "agreed"])]
     unusable = unusable[["instance", "formulation", "status", "reason"]].reset_index(drop=True)
     tolerances = ", ".join(f"{p} {t:g}" for p, t in metrics.OBJECTIVE_TOL.items())
-    return Section(
+    return ReportSection(
         "agreement",
         "Agreement per formulation",
         (
@@ -510,7 +510,7 @@ def _verdict_traces(confusion: pd.DataFrame) -> tuple[list[Trace], list[Panel]]:
     return traces, panels
 
 
-def feasibility_section(results: pd.DataFrame) -> Section:
+def feasibility_section(results: pd.DataFrame) -> ReportSection:
     """Feasibility: confusion per solver, verified against claimed infeasibility, the
     instances each got wrong, the paper's procedure beside its phase-I variant."""
     confusion = confusion_table(results)
@@ -518,7 +518,7 @@ def feasibility_section(results: pd.DataFrame) -> Section:
     procedure = paper_procedure_table(results)
     traces, panels = _verdict_traces(confusion)
     infeasible = results["label"].eq("infeasible").any() if len(results) else False
-    return Section(
+    return ReportSection(
         "feasibility",
         "Feasibility",
         (
@@ -591,7 +591,7 @@ def cold_warm_table(results: pd.DataFrame) -> pd.DataFrame:
     return _solver_order(out[columns]).reset_index(drop=True)
 
 
-def _profile_traces(results: pd.DataFrame) -> list[Trace]:
+def _performance_profile_traces(results: pd.DataFrame) -> list[Trace]:
     traces = []
     for index, column in enumerate(("solve_time_s", "setup_time_s")):
         profile = metrics.performance_profile(results, column=column)
@@ -616,7 +616,7 @@ def _distribution_traces(results: pd.DataFrame) -> list[Trace]:
     return traces
 
 
-def timing_section(results: pd.DataFrame) -> Section:
+def timing_section(results: pd.DataFrame) -> ReportSection:
     """Timing: performance profiles, distributions of solve and setup time, cold against
     warm."""
     table = timing_table(results)
@@ -630,7 +630,7 @@ def timing_section(results: pd.DataFrame) -> Section:
     parallel = int(results["parallel"].max()) if "parallel" in results and len(results) else 1
     note = (f" Timings were taken with {parallel} units running at the same time."
             if parallel > 1 else " Timings were taken one unit at a time.")
-    return Section(
+    return ReportSection(
         "timing",
         "Timing",
         (
@@ -638,7 +638,7 @@ def timing_section(results: pd.DataFrame) -> Section:
                 "Setup (building the model) and solve (the solve alone; the backend's own "
                 "figure where it reports one) apart, cold and warm apart. Per problem the "
                 "median over repeats; a problem a solver did not solve counts at the time "
-                "limit in shifted geometric means and as never solved in the profiles."
+                "limit in shifted geometric means and as never solved in the performance profiles."
                 + note
             ),
             Table("timing", "Solvers ranked within each formulation", table,
@@ -652,7 +652,7 @@ def timing_section(results: pd.DataFrame) -> Section:
                         "fraction of problems", log_x=True),
                   Panel("setup time, cold", "τ (time over the fastest solver's)",
                         "fraction of problems", log_x=True)),
-                 tuple(_profile_traces(results)) if len(results) else (),
+                 tuple(_performance_profile_traces(results)) if len(results) else (),
                  "The fraction of problems each solver solves within τ times the best time.",
                  columns=2),
             Plot("timing-distributions", "Distributions of solve and setup time",
@@ -692,7 +692,7 @@ def scaling_points(results: pd.DataFrame) -> pd.DataFrame:
     return _solver_order(out.reset_index())[columns].reset_index(drop=True)
 
 
-def scaling_section(results: pd.DataFrame) -> Section:
+def scaling_section(results: pd.DataFrame) -> ReportSection:
     """Scaling: solve time against the number of contacts, log-log, with fitted slopes."""
     points = scaling_points(results)
     slopes = metrics.loglog_slopes(results) if len(points) else pd.DataFrame(
@@ -709,7 +709,7 @@ def scaling_section(results: pd.DataFrame) -> Section:
             ends = np.array([n.min(), n.max()])
             traces.append(Trace(solver, ends, 1000.0 * np.exp(a + b * np.log(ends)),
                                 dash="dot", width=1.2))
-    return Section(
+    return ReportSection(
         "scaling",
         "Scaling",
         (
@@ -748,13 +748,13 @@ def logdet_against_v0(results: pd.DataFrame) -> pd.DataFrame:
     return both[columns]
 
 
-def published_section(results: pd.DataFrame) -> Section:
+def published_section(results: pd.DataFrame) -> ReportSection:
     """Each published figure beside this run's answers on the same data, and the log-det
     barrier's optimum judged by the paper's cost."""
     table = published.published_table(results)
     logdet = logdet_against_v0(results)
     answered = table["solver"].notna().any()
-    return Section(
+    return ReportSection(
         "published",
         "Published values and other grasp-force problems",
         (

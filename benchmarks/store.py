@@ -71,7 +71,7 @@ REFERENCES_COLUMNS: dict[str, str] = {
 TABLES = {"results": RESULTS_COLUMNS, "forces": FORCES_COLUMNS, "truth": RESULTS_COLUMNS,
           "tracking": TRACKING_COLUMNS, "references": REFERENCES_COLUMNS}
 #: |s*| at or below which the truth solve calls an instance borderline [N]
-BORDERLINE = 1e-6
+BORDERLINE_MARGIN = 1e-6
 
 
 class StoreError(ValueError):
@@ -356,7 +356,7 @@ def frame(rows: Iterable[dict] | pd.DataFrame, columns: dict[str, str]) -> pd.Da
 def truth_label(row: dict) -> str:
     """The ground-truth label a truth solve's row gives (``docs/runs.md``)."""
     s = row.get("objective")
-    if s is not None and abs(s) <= BORDERLINE:
+    if s is not None and abs(s) <= BORDERLINE_MARGIN:
         return "borderline"
     if row["status"] == "optimal" and row.get("check_passed"):
         return "feasible"

@@ -1,8 +1,8 @@
 """The benchmark suites, declared as data in one place.
 
-A :class:`Suite` is a list of :class:`Section` s (which instances, which solvers, which
-accuracy profiles, how many repeats, whether warm solves follow the cold ones) and an
-optional :class:`TrackingSpec` (the two-disk experiment's disturbance profiles).
+A :class:`Suite` is a list of :class:`SuiteSection` s (which instances, which solvers, which
+accuracy settings, how many repeats, whether warm solves follow the cold ones) and an
+optional :class:`TrackingSpec` (the two-disk experiment's load profiles).
 Instances are given by name or by generators (:class:`Members` of the random families,
 :class:`LoadRatios` of load-ratio families) that :func:`instance_names` expands. Sizes are
 chosen to fit a 2-core machine: ``smoke`` under a minute, ``default`` under three.
@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from gfobench.problems import families, load_ratio
+from gfobench.problems import families, instances, load_ratio
 
 #: the sections a report has, in its order
 SECTION_NAMES = ("agreement", "feasibility", "scaling", "perf", "paper", "objectives")
@@ -42,9 +42,9 @@ SCALING_SIZES = (2, 3, 4, 6, 8, 11, 16, 23, 32, 45, 64, 91, 128, 181, 256)
 BUILTINS = ("twodisk-rest", "twodisk-w1", "twodisk-w2", "twodisk-soft", "nosecone",
             "fivefinger")
 #: the two-disk hand of the paper's experiment
-TWODISK = ("twodisk-rest", "twodisk-w1", "twodisk-w2", "twodisk-soft")
-#: the experiment's disturbance profiles and the paper's sample time [s]
-PROFILES = ("rest", "w1", "w2")
+TWODISK_INSTANCES = ("twodisk-rest", "twodisk-w1", "twodisk-w2", "twodisk-soft")
+#: the experiment's load profiles and the paper's sample time [s]
+LOAD_PROFILES = tuple(instances.LOAD_PROFILES)
 PAPER_DT = 0.05
 FINE_DT = 0.001
 LAWS = ("paper", "predictor")
@@ -88,7 +88,7 @@ class LoadRatios:
 
 
 @dataclass(frozen=True)
-class Section:
+class SuiteSection:
     """Part of a suite: every solver × instance × settings, ``repeats`` cold solves each
     (and as many warm-started ones when ``warm``). ``solvers`` None means every installed
     solver of the ``formulations`` (by default the paper's and the linearized cones')."""
@@ -111,7 +111,7 @@ class Section:
 class TrackingSpec:
     """Tracking units: every profile × sample time [s] × law, on ``twodisk-rest``."""
 
-    profiles: tuple[str, ...] = PROFILES
+    load_profiles: tuple[str, ...] = LOAD_PROFILES
     dts: tuple[float, ...] = (PAPER_DT,)
     laws: tuple[str, ...] = LAWS
 
@@ -122,13 +122,13 @@ class Suite:
 
     name: str
     description: str
-    sections: tuple[Section, ...]
+    sections: tuple[SuiteSection, ...]
     tracking: TrackingSpec | None = None
     time_limit: float = 10.0
     tracking_time_limit: float = 300.0
 
 
-def instance_names(section: Section) -> list[str]:
+def instance_names(section: SuiteSection) -> list[str]:
     """The section's instance names, generators expanded, in order, without duplicates."""
     names: list[str] = []
     for item in section.instances:
@@ -147,15 +147,15 @@ SUITES: dict[str, Suite] = {
             "set, a tiny scaling set, the three profiles at 50 ms and the literature's "
             "formulations on two published figures' instances",
             (
-                Section("paper", TWODISK),
-                Section("agreement", ("nosecone", "fivefinger",
+                SuiteSection("paper", TWODISK_INSTANCES),
+                SuiteSection("agreement", ("nosecone", "fivefinger",
                                       Members(RANDOM_FAMILIES, (8,), (1,)))),
-                Section("feasibility", (LoadRatios(("fivefinger",), (0.5, 0.9, 1.1, 2.0)),)),
-                Section("scaling", (LoadRatios(tuple(families.member_name("sphere", n, 0)
+                SuiteSection("feasibility", (LoadRatios(("fivefinger",), (0.5, 0.9, 1.1, 2.0)),)),
+                SuiteSection("scaling", (LoadRatios(tuple(families.member_name("sphere", n, 0)
                                                      for n in (4, 16, 64)),
                                                (SCALING_RATIO,)),)),
-                Section("perf", ("twodisk-rest",), repeats=3, warm=True),
-                Section("objectives", ("nosecone-vanderbei", "twojaw-mu0.2-sf2"),
+                SuiteSection("perf", ("twodisk-rest",), repeats=3, warm=True),
+                SuiteSection("objectives", ("nosecone-vanderbei", "twojaw-mu0.2-sf2"),
                         formulations=OBJECTIVE_FORMULATIONS),
             ),
             TrackingSpec(),
@@ -170,18 +170,18 @@ SUITES: dict[str, Suite] = {
             "hand and a perf set with 3 cold and warm repeats, the three load profiles at "
             "50 ms and 1 ms, and the literature's formulations on 7 small instances",
             (
-                Section("paper", TWODISK, repeats=3),
-                Section("agreement", (*BUILTINS, Members(RANDOM_FAMILIES, (4, 8, 16, 32),
+                SuiteSection("paper", TWODISK_INSTANCES, repeats=3),
+                SuiteSection("agreement", (*BUILTINS, Members(RANDOM_FAMILIES, (4, 8, 16, 32),
                                                          (1, 2, 3, 4, 5)), *MODEL_MEMBERS)),
-                Section("feasibility", (LoadRatios(("fivefinger", "sphere-n8-s1", "box-n8-s2"),
+                SuiteSection("feasibility", (LoadRatios(("fivefinger", "sphere-n8-s1", "box-n8-s2"),
                                                    FEASIBILITY_RATIOS),
                                         LoadRatios(MODEL_BASES, (0.9, 1.1)))),
-                Section("scaling", (LoadRatios(tuple(families.member_name("sphere", n, 0)
+                SuiteSection("scaling", (LoadRatios(tuple(families.member_name("sphere", n, 0)
                                                      for n in (2, 4, 8, 16, 32, 64)),
                                                (SCALING_RATIO,)),), repeats=3),
-                Section("perf", ("twodisk-rest", "fivefinger", "sphere-n16-s1"), repeats=3,
+                SuiteSection("perf", ("twodisk-rest", "fivefinger", "sphere-n16-s1"), repeats=3,
                         warm=True),
-                Section("objectives", OBJECTIVE_INSTANCES,
+                SuiteSection("objectives", OBJECTIVE_INSTANCES,
                         formulations=OBJECTIVE_FORMULATIONS),
             ),
             TrackingSpec(dts=(PAPER_DT, FINE_DT)),
@@ -190,8 +190,8 @@ SUITES: dict[str, Suite] = {
         Suite(
             "agreement",
             "every installed solver on the built-ins and 150 family members (n 4 … 64) at "
-            "the default and high profiles",
-            (Section("agreement", (*BUILTINS, Members(RANDOM_FAMILIES, (4, 8, 16, 32, 64),
+            "the default and high settings",
+            (SuiteSection("agreement", (*BUILTINS, Members(RANDOM_FAMILIES, (4, 8, 16, 32, 64),
                                                       tuple(range(1, 11)))),
                      settings=("default", "high")),),
         ),
@@ -199,7 +199,7 @@ SUITES: dict[str, Suite] = {
             "feasibility",
             "load-ratio families at 0.5, 0.9, 0.99, 1.01, 1.1 and 2 on built-ins and family "
             "members",
-            (Section("feasibility", (LoadRatios(("twodisk-rest", "fivefinger"),
+            (SuiteSection("feasibility", (LoadRatios(("twodisk-rest", "fivefinger"),
                                                 FEASIBILITY_RATIOS),
                                      LoadRatios(tuple(Members(RANDOM_FAMILIES, (8, 16),
                                                               (1, 2, 3)).names()),
@@ -209,7 +209,7 @@ SUITES: dict[str, Suite] = {
             "scaling",
             "sphere grasps at load ratio 0.5 (feasible), 1.01 (just past the boundary) and 2 "
             "(infeasible), n = 2 … 256 log-spaced, 3 seeds, 3 repeats",
-            (Section("scaling", (LoadRatios(tuple(families.member_name("sphere", n, s)
+            (SuiteSection("scaling", (LoadRatios(tuple(families.member_name("sphere", n, s)
                                                   for n in SCALING_SIZES for s in (0, 1, 2)),
                                             (SCALING_RATIO, *SCALING_INFEASIBLE)),),
                      repeats=3),),
@@ -219,7 +219,7 @@ SUITES: dict[str, Suite] = {
             "perf",
             "10 cold and 10 warm solves of the built-ins and family members n 8 … 32 at "
             "load ratio 0.5",
-            (Section("perf", (*BUILTINS,
+            (SuiteSection("perf", (*BUILTINS,
                               LoadRatios(tuple(Members(RANDOM_FAMILIES, (8, 16, 32),
                                                        (1, 2)).names()),
                                          (SCALING_RATIO,))), repeats=10, warm=True),),
@@ -229,7 +229,7 @@ SUITES: dict[str, Suite] = {
             "the literature's formulations (min-max and total forces, minimum norm, LMI "
             "margin and log-det) on the published figures' data, the built-ins and family "
             "members n 4 … 16, 3 repeats",
-            (Section("objectives", (*OBJECTIVE_INSTANCES, *BUILTINS,
+            (SuiteSection("objectives", (*OBJECTIVE_INSTANCES, *BUILTINS,
                                     LoadRatios(("sphere-n8-s1", "box-n8-s2"), (0.5, 2.0)),
                                     Members(RANDOM_FAMILIES, (4, 8, 16), (1, 2))),
                      formulations=OBJECTIVE_FORMULATIONS, repeats=3),),
@@ -239,8 +239,8 @@ SUITES: dict[str, Suite] = {
             "models",
             "the soft-finger, frictionless and mixed families: every variant at n 4, 8, 16 "
             "and 32, seeds 1 … 3, and load-ratio families of their feasible bases",
-            (Section("agreement", (Members(MODEL_FAMILIES, (4, 8, 16, 32), (1, 2, 3)),)),
-             Section("feasibility", (LoadRatios(MODEL_BASES, FEASIBILITY_RATIOS),))),
+            (SuiteSection("agreement", (Members(MODEL_FAMILIES, (4, 8, 16, 32), (1, 2, 3)),)),
+             SuiteSection("feasibility", (LoadRatios(MODEL_BASES, FEASIBILITY_RATIOS),))),
         ),
         Suite(
             "dataset",

@@ -23,7 +23,7 @@ import numpy as np
 
 from gfobench.problems import Grasp
 
-from . import suites as S
+from . import suites
 from .plan import TRUTH_SETTINGS, Unit
 from .rows import ResultRow
 
@@ -187,9 +187,9 @@ def _run_tracking(unit: Unit, conn: Connection, state: _WorkerState) -> None:
     grasp = state.grasp(unit)
     if "tracking" not in state.warmed:
         conn.send(("begin", "warm-up of tracking", WARMUP_LIMIT_S))
-        for profile in S.PROFILES:  # onsets and releases: every path of both laws
-            times, wrenches = load_profile(profile, S.PAPER_DT)
-            for law in S.LAWS:
+        for profile in suites.LOAD_PROFILES:  # onsets and releases: every path of both laws
+            times, wrenches = load_profile(profile, suites.PAPER_DT)
+            for law in suites.LAWS:
                 track(grasp, times, wrenches, law=law)
         solve_batch([grasp.with_wrench(w) for w in wrenches], TRUTH_SETTINGS)
         state.warmed.add("tracking")

@@ -15,7 +15,7 @@ from .grasp import Grasp
 
 #: tolerance of each accuracy setting (docs/solvers.md): ``high`` is 1e-9, the
 #: high-accuracy level of QP benchmarks and what double precision attains on these problems
-PROFILE_TOL = {"low": 1e-4, "default": 1e-7, "high": 1e-9}
+SETTINGS_TOL = {"low": 1e-4, "default": 1e-7, "high": 1e-9}
 #: the splits θ tried for a soft contact's certificate term (any split gives a valid bound)
 SOFT_SPLITS = np.linspace(0.0, 1.0, 101)
 
@@ -82,10 +82,10 @@ def check(
 ) -> CheckReport:
     """Judge contact forces t (len(t),) and/or an infeasibility certificate.
 
-    ``tol`` is a number or a profile name (``low``, ``default``, ``high``). With
+    ``tol`` is a number or a settings name (``low``, ``default``, ``high``). With
     ``forces=None`` only the certificate is judged (the force fields are NaN).
     """
-    tol = PROFILE_TOL[tol] if isinstance(tol, str) else float(tol)
+    tol = SETTINGS_TOL[tol] if isinstance(tol, str) else float(tol)
     bound = verified = None
     if certificate is not None:
         bound = certificate_bound(grasp, certificate)

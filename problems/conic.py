@@ -40,7 +40,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from . import equilibrium as eq
+from . import equilibrium
 from .contacts import FRICTIONLESS, SOFT, friction_alpha
 from .grasp import Grasp
 
@@ -130,7 +130,7 @@ def conic_constraints(
     if bound not in BOUNDS:
         raise ValueError(f"bound must be one of {BOUNDS}, not {bound!r}")
     w = grasp.external_wrench if wrench is None else np.asarray(wrench, dtype=float)
-    rank, Gr, wr, _, _, _, T = eq.reduce_equilibrium(grasp.G, w, grasp.scale)
+    rank, Gr, wr, _, _, _, T = equilibrium.reduce_equilibrium(grasp.G, w, grasp.scale)
     n, m = grasp.n_contacts, grasp.size
     alpha = friction_alpha(grasp.mu)
     margin_columns = np.full((n, 3), -1, dtype=np.int64)

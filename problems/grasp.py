@@ -15,7 +15,7 @@ from functools import cached_property
 
 import numpy as np
 
-from . import equilibrium as eq
+from . import equilibrium
 from .contacts import CONSTRAINTS, FRICTIONLESS, MODEL_CODES, MODELS, SOFT
 
 #: the cached and stored attributes of a grasp that depend on its external wrench
@@ -266,7 +266,7 @@ class Grasp:
     @cached_property
     def offsets(self) -> np.ndarray:
         """(n + 1,) start index of each contact in t; ``offsets[-1]`` is len(t)."""
-        return eq.contact_offsets(self.models)
+        return equilibrium.contact_offsets(self.models)
 
     @property
     def size(self) -> int:
@@ -276,17 +276,18 @@ class Grasp:
     @cached_property
     def G(self) -> np.ndarray:
         """Grasp matrix (6, len(t)) about the reference point."""
-        return eq.grasp_matrix(self.positions, self.normals, self.models, self.reference_point)
+        return equilibrium.grasp_matrix(self.positions, self.normals, self.models,
+                                        self.reference_point)
 
     @cached_property
     def length(self) -> float:
         """The grasp's length L [m] (torque rows are divided by it for residuals)."""
-        return float(eq.grasp_length(self.positions, self.reference_point))
+        return float(equilibrium.grasp_length(self.positions, self.reference_point))
 
     @cached_property
     def scale(self) -> np.ndarray:
         """Row scaling (6,): ones for forces, 1/L for torques."""
-        return eq.wrench_scale(self.length)
+        return equilibrium.wrench_scale(self.length)
 
     @property
     def G_scaled(self) -> np.ndarray:
@@ -296,7 +297,7 @@ class Grasp:
     @cached_property
     def equilibrium(self) -> Equilibrium:
         """The row-reduced equilibrium system (see :class:`Equilibrium`)."""
-        rank, Gr, wr, t_p, residual, u_out, T = eq.reduce_equilibrium(
+        rank, Gr, wr, t_p, residual, u_out, T = equilibrium.reduce_equilibrium(
             self.G, self.external_wrench, self.scale
         )
         return Equilibrium(int(rank), Gr, wr, t_p, float(residual), u_out, T)
@@ -418,7 +419,7 @@ class Equilibrium:
     @property
     def in_range(self) -> bool:
         """w ∈ range(G) (scaled, within :data:`equilibrium.RANGE_TOL`)."""
-        return self.range_residual <= eq.RANGE_TOL
+        return self.range_residual <= equilibrium.RANGE_TOL
 
     @cached_property
     def A(self) -> np.ndarray:

@@ -15,7 +15,7 @@ from functools import partial
 import numpy as np
 from numpy.typing import ArrayLike
 
-from . import families as fam
+from . import families as random_families
 from .contacts import FRICTIONLESS, SOFT
 from .grasp import Contact, Grasp, Hand
 
@@ -258,16 +258,18 @@ def published_names() -> list[str]:
 
 def families() -> dict[str, str]:
     """Family → one-line description with its parameter ranges and naming scheme."""
-    return {family: fam.describe_family(family) for family in fam.family_names()}
+    return {family: random_families.describe_family(family)
+            for family in random_families.family_names()}
 
 
 def family_members(family: str, count: int, sizes: tuple[int, ...] = (4, 8, 16, 32)) -> list[str]:
     """``count`` member names of ``family``: member k has n = ``sizes[k % len(sizes)]``
     contacts and seed ``k // len(sizes)`` (sphere-n4-s0, sphere-n8-s0, …)."""
-    if family not in fam.family_names():
+    if family not in random_families.family_names():
         raise UnknownInstance(f"unknown family {family!r}; families: "
-                              f"{', '.join(fam.family_names())}")
-    return [fam.member_name(family, sizes[k % len(sizes)], k // len(sizes)) for k in range(count)]
+                              f"{', '.join(random_families.family_names())}")
+    return [random_families.member_name(family, sizes[k % len(sizes)], k // len(sizes))
+            for k in range(count)]
 
 
 def build(name: str) -> Grasp:
@@ -283,7 +285,7 @@ def build(name: str) -> Grasp:
     if name in PUBLISHED:
         return PUBLISHED[name][0]()
     try:
-        return fam.build_member(name)
+        return random_families.build_member(name)
     except ValueError as error:
         raise UnknownInstance(_unknown_message(name, error)) from None
 
@@ -295,7 +297,7 @@ def describe(name: str) -> str:
     if name in PUBLISHED:
         return PUBLISHED[name][1]
     try:
-        member = fam.member(name)
+        member = random_families.member(name)
         return f"{member.family} family member: {member.describe()}"
     except ValueError as error:
         raise UnknownInstance(_unknown_message(name, error)) from None
@@ -304,12 +306,12 @@ def describe(name: str) -> str:
 def _unknown_message(name: str, error: ValueError | None = None) -> str:
     """The message of an unknown name; ``error`` (why a family-like name was refused) is
     shown when the name starts with a family's name."""
-    reason = f" ({error})" if error and name.split("-")[0] in fam.FAMILY_IDS else ""
-    schemes = ", ".join(f"{shape}-n<N>-s<SEED>" for shape in fam.FAMILY_IDS)
-    schemes += f", <shape>-{'|'.join(fam.VARIANT_IDS)}-n<N>-s<SEED>"
+    reason = f" ({error})" if error and name.split("-")[0] in random_families.FAMILY_IDS else ""
+    schemes = ", ".join(f"{shape}-n<N>-s<SEED>" for shape in random_families.FAMILY_IDS)
+    schemes += f", <shape>-{'|'.join(random_families.VARIANT_IDS)}-n<N>-s<SEED>"
     return (
         f"unknown instance {name!r}{reason}; built-ins: {', '.join(BUILTINS)}; "
-        f"families: {schemes} (N = {fam.N_RANGE[0]}…{fam.N_RANGE[1]})"
+        f"families: {schemes} (N = {random_families.N_RANGE[0]}…{random_families.N_RANGE[1]})"
     )
 
 

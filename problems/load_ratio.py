@@ -21,8 +21,8 @@ normalized so that the scaled wrench ‖D d‖ = 1; λ_max is then in newtons of
 :func:`project_direction` and :func:`max_load` take a given direction instead.
 
 λ_max is solved with Clarabel's own API on :func:`gfobench.problems.conic.conic_constraints`
-(``margin=None``, zero wrench) plus one column for λ, with every tolerance the profiles
-set at :data:`SOLVE_TOL` (fixed, so that the instances do not move with the profiles;
+(``margin=None``, zero wrench) plus one column for λ, with every tolerance the accuracy levels
+set at :data:`SOLVE_TOL` (fixed, so that the instances do not move with the accuracy levels;
 :data:`FALLBACK_TOL` where that ends AlmostSolved, as it does on some soft-finger
 grasps); s*(0) the same way on the margin form. Both are cached per base within a process.
 
@@ -44,8 +44,7 @@ from functools import cache
 import numpy as np
 import scipy.sparse as sp
 
-from gfobench.problems import Grasp, instances
-from gfobench.problems import equilibrium as eq
+from gfobench.problems import Grasp, equilibrium, instances
 from gfobench.problems.conic import ConicData, conic_constraints
 from gfobench.solvers import backend_settings
 
@@ -193,7 +192,8 @@ def rest_margin(grasp: Grasp) -> float:
 def max_load(grasp: Grasp, direction: np.ndarray) -> float:
     """λ_max = max λ s.t. G t + λ d = 0, σ_ij(t) ≤ 0, for d (6,) in range(G) [N, N·m]."""
     data = conic_constraints(grasp, margin=None, wrench=np.zeros(6))
-    d_reduced = eq.reduce_equilibrium(grasp.G, np.asarray(direction, dtype=float), grasp.scale)[2]
+    d_reduced = equilibrium.reduce_equilibrium(grasp.G, np.asarray(direction, dtype=float),
+                                               grasp.scale)[2]
     rows = np.arange(data.eq_rows)
     column = sp.csc_matrix(
         (d_reduced, (rows, np.zeros(data.eq_rows, dtype=int))), shape=(data.A.shape[0], 1)

@@ -15,7 +15,7 @@ from .content import (
     Paragraph,
     Plot,
     Report,
-    Section,
+    ReportSection,
     Table,
     Trace,
 )
@@ -29,7 +29,7 @@ __all__ = [
     "Paragraph",
     "Plot",
     "Report",
-    "Section",
+    "ReportSection",
     "Table",
     "Trace",
     "write_report",

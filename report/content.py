@@ -134,7 +134,7 @@ Block = Paragraph | Highlights | Table | Plot
 
 
 @dataclass(frozen=True)
-class Section:
+class ReportSection:
     """A titled part of the report; ``empty`` replaces its blocks when it has no data."""
 
     key: str
@@ -149,7 +149,7 @@ class Report:
 
     title: str
     subtitle: str
-    sections: tuple[Section, ...] = field(default_factory=tuple)
+    sections: tuple[ReportSection, ...] = field(default_factory=tuple)
 
     def tables(self) -> list[Table]:
         """Every table of every section (those of empty sections included), in order."""

@@ -22,7 +22,7 @@ from plotly.offline import get_plotlyjs
 
 from gfobench import __version__
 
-from .content import Block, Highlights, Paragraph, Plot, Report, Section, Table
+from .content import Block, Highlights, Paragraph, Plot, Report, ReportSection, Table
 from .figures import figures_json
 
 #: text cells longer than this many characters wrap
@@ -111,7 +111,7 @@ def _block_view(block: Block) -> dict:
     raise TypeError(f"not a report block: {type(block).__name__}")
 
 
-def _section_view(section: Section) -> dict:
+def _section_view(section: ReportSection) -> dict:
     blocks = () if section.empty else section.blocks
     return {
         "key": section.key,

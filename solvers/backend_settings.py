@@ -1,8 +1,8 @@
-"""Accuracy profiles mapped onto each backend's own option names: one table, as data.
+"""Accuracy settings mapped onto each backend's own option names: one table, as data.
 
-The profiles ``low``, ``default`` and ``high`` are judged at relative objective tolerances
+The settings ``low``, ``default`` and ``high`` are judged at relative objective tolerances
 1e-3, 1e-6 and 1e-9 (:data:`gfobench.benchmarks.metrics.OBJECTIVE_TOL`; the checker's
-residual tolerances :data:`gfobench.problems.check.PROFILE_TOL` are 1e-4, 1e-7, 1e-9). The
+residual tolerances :data:`gfobench.problems.check.SETTINGS_TOL` are 1e-4, 1e-7, 1e-9). The
 backends are asked for a tenth of the objective tolerance, :data:`BACKEND_TOL` = 1e-4, 1e-7
 and 1e-10, so that an answer stopped at its own tolerance lies inside the judged one.
 Every solver module takes its backend options from :func:`tolerances` and its time limit
@@ -10,7 +10,7 @@ from :func:`time_limit_options`; ``docs/solvers.md`` prints the same table.
 
 Absolute stopping tolerances on the duality gap (Clarabel's ``tol_gap_abs``, ECOS's
 ``abstol``) would otherwise stop a solve at an absolute gap of 1e-7 on an objective of
-6.6e-4 (a relative error of 1.5e-4): they are the profile's tolerance times
+6.6e-4 (a relative error of 1.5e-4): they are the level's tolerance times
 :data:`ABS_GAP_FACTOR`, so that the relative criterion (``tol_gap_rel``, ``reltol``)
 decides for any objective above 1e-6 of its unit, and a relative target means the same on
 V_0 = 1e-3 and 1e5.
@@ -18,15 +18,15 @@ V_0 = 1e-3 and 1e5.
 
 from __future__ import annotations
 
-from gfobench.problems.check import PROFILE_TOL
+from gfobench.problems.check import SETTINGS_TOL
 
-PROFILES: tuple[str, ...] = tuple(PROFILE_TOL)
-#: the tolerance each profile asks the backends for
+SETTINGS: tuple[str, ...] = tuple(SETTINGS_TOL)
+#: the tolerance each level asks the backends for
 BACKEND_TOL = {"low": 1e-4, "default": 1e-7, "high": 1e-10}
-LOW, DEFAULT, HIGH = (BACKEND_TOL[p] for p in PROFILES)
-#: the backends' tolerances in PROFILES order: (1e-4, 1e-7, 1e-10)
+LOW, DEFAULT, HIGH = (BACKEND_TOL[p] for p in SETTINGS)
+#: the backends' tolerances in SETTINGS order: (1e-4, 1e-7, 1e-10)
 _T: tuple[float, float, float] = (LOW, DEFAULT, HIGH)
-#: absolute duality-gap tolerances are the profile's tolerance times this
+#: absolute duality-gap tolerances are the level's tolerance times this
 ABS_GAP_FACTOR = 1e-6
 _ABS: tuple[float, float, float] = (LOW * ABS_GAP_FACTOR, DEFAULT * ABS_GAP_FACTOR,
                                      HIGH * ABS_GAP_FACTOR)
@@ -86,13 +86,13 @@ TIME_LIMIT_OPTIONS: dict[str, tuple[str, ...]] = {
 }
 
 
-def tolerances(backend: str, profile: str) -> dict[str, float]:
-    """The options of ``backend`` that profile ``profile`` sets.
+def tolerances(backend: str, settings: str) -> dict[str, float]:
+    """The options of ``backend`` that the accuracy level ``settings`` sets.
 
     Parameters
     ----------
     backend : a key of :data:`TOLERANCES` (e.g. ``"clarabel"``, ``"ipopt"``).
-    profile : ``"low"``, ``"default"`` or ``"high"``.
+    settings : ``"low"``, ``"default"`` or ``"high"``.
 
     Returns
     -------
@@ -100,9 +100,9 @@ def tolerances(backend: str, profile: str) -> dict[str, float]:
     """
     if backend not in TOLERANCES:
         raise KeyError(f"no tolerance table for backend {backend!r}")
-    if profile not in PROFILES:
-        raise ValueError(f"profile must be one of {PROFILES}, not {profile!r}")
-    column = PROFILES.index(profile)
+    if settings not in SETTINGS:
+        raise ValueError(f"settings must be one of {SETTINGS}, not {settings!r}")
+    column = SETTINGS.index(settings)
     return {name: values[column] for name, values in TOLERANCES[backend].items()}
 
 

@@ -11,7 +11,7 @@ Clarabel solves ``min ½xᵀPx + qᵀx  s.t.  A x + z = b,  z ∈ K`` (here P = 
   ``(τ, z, 1) ∈ K_pow(1/3)`` (τ^(1/3) z^(2/3) ≥ 1), and the same dimensionless cost
   as ``barrier:clarabel``, Σ ω_ij/2 · τ_ij = f²·V_0 (the objective reported is V_0).
 
-Each solver instance keeps one Clarabel solver per grasp structure and profile
+Each solver instance keeps one Clarabel solver per grasp structure and accuracy level
 (presolve off, so that Clarabel allows data updates): a new wrench on the same structure
 only updates b's equality rows (−wr) and the time limit, skipping the setup (KKT
 structure, symbolic factorization). Clarabel has no warm start; ``warm_start`` is
@@ -42,7 +42,7 @@ OUTCOME = {"Solved": "solved", "PrimalInfeasible": "infeasible", "MaxTime": "tim
 
 @dataclass
 class ClarabelModel:
-    """One Clarabel solver for one grasp structure and profile.
+    """One Clarabel solver for one grasp structure and accuracy level.
 
     Attributes
     ----------

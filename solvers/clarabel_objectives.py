@@ -2,7 +2,7 @@
 ``{minmax-normal,minmax-force,total-normal,min-norm}:clarabel-direct``.
 
 The machinery is :mod:`gfobench.solvers.clarabel_direct`'s (one Clarabel solver per
-structure and profile, presolve off, a new wrench an update of b) on the conic data with
+structure and accuracy level, presolve off, a new wrench an update of b) on the conic data with
 σ_ij(t) ≤ 0 and no margin variable; Clarabel solves ``min ½xᵀPx + qᵀx``:
 
 * ``minmax-normal``: x = (t, τ), q = e_τ, the data's ``bound="normal"`` rows.

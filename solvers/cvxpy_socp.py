@@ -16,7 +16,7 @@ are cached per structure (:func:`gfobench.solvers.common.structure_key`).
   the cost Σ ω_ij/(2f²) · z_ij^(−2) of order 1e5 on ``nosecone``, end ``optimal`` at a
   point whose equilibrium residual the checker rejects (``docs/solvers.md``).
 
-Options: the profile's tolerances (:mod:`gfobench.solvers.backend_settings`), the backend's own
+Options: the level's tolerances (:mod:`gfobench.solvers.backend_settings`), the backend's own
 options a caller gave (:mod:`gfobench.solvers.backends`), the time limit where the backend
 has one (ECOS has none: a solve that ran past the limit is reported
 ``timeout`` afterwards). A solve with ``warm_start`` given (its forces are not used) asks

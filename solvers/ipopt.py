@@ -17,12 +17,12 @@ barrier and s = −max σ_ij for the margin; ``warm_start`` forces replace the s
 
 σ is written in CasADi symbolics by :func:`sigma_casadi`, which mirrors
 :mod:`gfobench.problems.sigma` formula by formula (CasADi needs its own expression graph;
-the tests compare both numerically). Options: the profile's ``tol``, ``acceptable_tol``,
+the tests compare both numerically). Options: the level's ``tol``, ``acceptable_tol``,
 ``constr_viol_tol``, ``compl_inf_tol`` and ``bound_relax_factor`` (0 at ``high``: Ipopt's
 default relaxes the bounds s ≥ 0 by 1e-8), ``max_cpu_time``/``max_wall_time`` from the
 time limit, quiet (``print_level`` 0, ``sb``), and Ipopt's own ``max_iter`` and
 ``mu_strategy`` when a caller gives them. One ``nlpsol`` is built per grasp structure,
-profile and time limit and reused for new wrenches (the setup time is building it, when
+accuracy level and time limit and reused for new wrenches (the setup time is building it, when
 this solve does, and the start point; the solve time is CasADi's ``t_wall_total``). The
 margin's multipliers give the infeasibility certificate.
 """
@@ -106,7 +106,7 @@ def squeeze_start(grasp: Grasp) -> np.ndarray:
 
 @dataclass
 class IpoptModel:
-    """One CasADi ``nlpsol`` for one grasp structure, profile and time limit.
+    """One CasADi ``nlpsol`` for one grasp structure, accuracy level and time limit.
 
     Attributes
     ----------

@@ -57,7 +57,7 @@ WARM = frozenset({"osqp", "proxqp"})
 OWN_STATUS = frozenset({"osqp", "proxqp", "piqp", "clarabel"})
 #: backends that stop at the time limit and say so; the others are judged by the clock
 OWN_TIMEOUT = frozenset({"osqp", "clarabel"})
-#: options beyond the profile's tolerances: ProxQP's duality-gap test (off by default;
+#: options beyond the level's tolerances: ProxQP's duality-gap test (off by default;
 #: without it ProxQP stops up to 1e-4 above the optimum at eps 1e-7) and the timings ProxQP
 #: and PIQP only report on request (OSQP's polishing is its declared option ``polish``, on
 #: by default: its documentation's advice for accurate solutions)

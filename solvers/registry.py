@@ -90,7 +90,7 @@ class RegistrationError(ValueError):
 def check_class(solver_id: str, cls: type, fixed: dict) -> None:
     """Refuse (RegistrationError) a class that cannot stand behind ``solver_id``: not a
     :class:`Solver`, an unknown formulation, an id other than ``formulation:backend``, a
-    backend it does not declare, or an accuracy row the profile table lacks."""
+    backend it does not declare, or an accuracy row the accuracy table lacks."""
     def fault(why: str) -> RegistrationError:
         return RegistrationError(f"solver {solver_id!r} ({cls.__module__}.{cls.__name__}): "
                                  f"{why}")

@@ -1,4 +1,4 @@
-"""The exact-cone solvers (CVXPY: Clarabel, ECOS, SCS; Clarabel's own API), the profile
+"""The exact-cone solvers (CVXPY: Clarabel, ECOS, SCS; Clarabel's own API), the accuracy
 table, and the agreement of every interior-point solver on the built-in instances.
 
 Agreement (docs/model.md, "Ground truth"): ``barrier:clarabel``, ``barrier:clarabel-direct``,
@@ -21,7 +21,7 @@ from hypothesis import strategies as st
 from model_helpers import grasps
 
 from gfobench.problems import Grasp, instances
-from gfobench.problems.check import PROFILE_TOL, CheckReport, check
+from gfobench.problems.check import SETTINGS_TOL, CheckReport, check
 from gfobench.solvers import (
     STATUSES,
     Result,
@@ -70,34 +70,34 @@ def solver(solver_id: str):
 
 
 @cache
-def solved(solver_id: str, name: str, profile: str = "default") -> tuple[Result, CheckReport]:
+def solved(solver_id: str, name: str, level: str = "default") -> tuple[Result, CheckReport]:
     """The result of ``solver_id`` on instance ``name`` and the checker's report."""
     g = grasp(name)
-    result = solver(solver_id).solve(g, profile)
-    return result, check(g, result.forces, result.certificate, tol=profile)
+    result = solver(solver_id).solve(g, level)
+    return result, check(g, result.forces, result.certificate, tol=level)
 
 
-# -- profiles --------------------------------------------------------------------------
-def test_profiles_map_the_three_tolerances_onto_every_backend():
-    """Each backend is asked for the profile's backend tolerance (a tenth of the judged
+# -- settings --------------------------------------------------------------------------
+def test_settings_map_the_three_tolerances_onto_every_backend():
+    """Each backend is asked for the level's backend tolerance (a tenth of the judged
     objective tolerance); absolute duality-gap tolerances are that times ABS_GAP_FACTOR."""
     absolute = {("clarabel", "tol_gap_abs"), ("ecos", "abstol")}
     for backend, table in backend_settings.TOLERANCES.items():
-        for profile in PROFILE_TOL:
-            tol = backend_settings.BACKEND_TOL[profile]
-            options = backend_settings.tolerances(backend, profile)
+        for level in SETTINGS_TOL:
+            tol = backend_settings.BACKEND_TOL[level]
+            options = backend_settings.tolerances(backend, level)
             assert set(options) == set(table)
             for name, value in options.items():
                 if (backend, name) in absolute:
                     assert value == pytest.approx(tol * backend_settings.ABS_GAP_FACTOR)
                 elif name != "bound_relax_factor":
-                    assert value == tol, (backend, profile, name)
+                    assert value == tol, (backend, level, name)
     assert backend_settings.tolerances("ipopt", "high")["bound_relax_factor"] == 0.0
     assert backend_settings.tolerances("ipopt", "default")["bound_relax_factor"] == 1e-8
     assert backend_settings.tolerances("quadprog", "high") == {}
 
 
-def test_the_docs_print_the_profile_table():
+def test_the_docs_print_the_accuracy_table():
     text = (Path(__file__).parents[1] / "docs" / "solvers.md").read_text()
     for backend, table in backend_settings.TOLERANCES.items():
         for name, values in table.items():
@@ -107,7 +107,7 @@ def test_the_docs_print_the_profile_table():
         assert f"| {backend} | " + ", ".join(f"`{n}`" for n in names) + " |" in text
 
 
-def test_profiles_refuse_unknown_names_and_map_time_limits():
+def test_settings_refuse_unknown_names_and_map_time_limits():
     with pytest.raises(KeyError):
         backend_settings.tolerances("gurobi", "default")
     with pytest.raises(ValueError):

@@ -20,13 +20,13 @@ from gfobench.solvers.base import Result
 from gfobench.solvers.newton.batch import BatchResult, solve_batch
 from gfobench.solvers.newton.tracking import Tracking, track
 
-TWODISK = instances.build("twodisk-rest")
+TWODISK_REST = instances.build("twodisk-rest")
 MIXED = instances.build("cylinder-mixed-n6-s1")
 loads = arrays(float, (6,), elements=st.floats(-5, 5, allow_nan=False, width=32))
 
 
 @settings(max_examples=25)
-@given(st.lists(loads, min_size=1, max_size=6), st.sampled_from([TWODISK, MIXED]))
+@given(st.lists(loads, min_size=1, max_size=6), st.sampled_from([TWODISK_REST, MIXED]))
 def test_with_wrenches_is_with_wrench_row_by_row(rows, grasp):
     W = np.array(rows)
     made = grasp.with_wrenches(W)
@@ -45,17 +45,17 @@ def test_with_wrenches_is_with_wrench_row_by_row(rows, grasp):
 
 def test_with_wrenches_refuses_bad_shapes():
     with pytest.raises(ValueError, match=r"\(N, 6\)"):
-        TWODISK.with_wrenches(np.zeros((3, 5)))
+        TWODISK_REST.with_wrenches(np.zeros((3, 5)))
     with pytest.raises(ValueError, match="2 names for 3 wrenches"):
-        TWODISK.with_wrenches(np.zeros((3, 6)), names=["a", "b"])
+        TWODISK_REST.with_wrenches(np.zeros((3, 6)), names=["a", "b"])
 
 
 def test_a_batch_of_loads_solves_as_single_grasps():
     W = np.zeros((4, 6))
     W[:, 2] = [0.0, -2.0, -5.0, -40.0]  # the last one is too heavy for 2 × 10 N
-    batch = solve_batch(TWODISK.with_wrenches(W))
+    batch = solve_batch(TWODISK_REST.with_wrenches(W))
     assert batch.status.tolist() == ["optimal", "optimal", "optimal", "infeasible"]
-    for g, t in zip(TWODISK.with_wrenches(W[:3]), batch.forces[:3], strict=True):
+    for g, t in zip(TWODISK_REST.with_wrenches(W[:3]), batch.forces[:3], strict=True):
         assert np.allclose(get("barrier:newton").solve(g).forces, t, atol=1e-9)
 
 
@@ -83,8 +83,8 @@ def test_result_to_dict_round_trips_with_labelled_forces():
 def test_batch_to_frame_round_trips():
     W = np.zeros((3, 6))
     W[:, 2] = [-1.0, -3.0, -40.0]
-    batch = solve_batch(TWODISK.with_wrenches(W))
-    frame = batch.to_frame(TWODISK)
+    batch = solve_batch(TWODISK_REST.with_wrenches(W))
+    frame = batch.to_frame(TWODISK_REST)
     assert list(frame.columns[:3]) == ["status", "objective", "iterations"]
     assert list(frame.columns[3:6]) == ["p0.x [N]", "p0.y [N]", "p0.z [N]"]
     assert frame["p0.x [N]"].isna().tolist() == [False, False, True]
@@ -100,15 +100,15 @@ def test_batch_to_frame_round_trips():
 def test_track_flags_every_infeasible_sample_and_round_trips():
     times, wrenches = load_profile("w1", 0.05)
     heavy = wrenches * 2.5  # −25 N while the disturbance is on: beyond 2 × 10 N
-    tracked = track(TWODISK, times, heavy, law="paper")
-    exact = solve_batch(TWODISK.with_wrenches(heavy)).status
+    tracked = track(TWODISK_REST, times, heavy, law="paper")
+    exact = solve_batch(TWODISK_REST.with_wrenches(heavy)).status
     assert np.array_equal(tracked.infeasible, exact == "infeasible")
     assert tracked.infeasible.sum() > 0
     assert np.all(tracked.margin[tracked.infeasible] < 0)
     assert set(tracked.status[~tracked.infeasible]) <= {"feasible", "lagging"}
-    calm = track(TWODISK, times, wrenches)
+    calm = track(TWODISK_REST, times, wrenches)
     assert set(calm.status) == {"feasible"} and np.all(calm.margin > 0)
-    frame = tracked.to_frame(TWODISK)
+    frame = tracked.to_frame(TWODISK_REST)
     assert {"time_s", "margin_N", "status", "p1.z [N]"} <= set(frame.columns)
     back = Tracking.from_frame(frame)
     for name in ("times", "forces", "update_time_s", "grad_norm", "zeta", "margin"):
@@ -121,4 +121,4 @@ def test_track_refuses_unevenly_spaced_times():
     times, wrenches = load_profile("rest", 0.05)
     uneven = np.delete(np.arange(len(times)), 7)
     with pytest.raises(ValueError, match="evenly spaced"):
-        track(TWODISK, times[uneven], wrenches[uneven])
+        track(TWODISK_REST, times[uneven], wrenches[uneven])

@@ -1,4 +1,4 @@
-"""Built-in instances, random families and the disturbance profiles."""
+"""Built-in instances, random families and the load profiles."""
 
 from __future__ import annotations
 
@@ -12,8 +12,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 from model_helpers import clarabel_margin
 
-from gfobench.problems import families as fam
-from gfobench.problems import instances
+from gfobench.problems import families, instances
 from gfobench.problems.analysis import closure_margin
 from gfobench.problems.contacts import MODEL_CODES
 
@@ -145,14 +144,14 @@ def test_families_and_their_descriptions():
         instances.family_members("cube", 2)
 
 
-@given(family=st.sampled_from(list(fam.FAMILY_IDS)), n=st.integers(2, 256),
+@given(family=st.sampled_from(list(families.FAMILY_IDS)), n=st.integers(2, 256),
        seed=st.integers(0, 10**12))
 def test_member_names_round_trip(family, n, seed):
-    name = fam.member_name(family, n, seed)
+    name = families.member_name(family, n, seed)
     assert name == f"{family}-n{n}-s{seed}"
-    assert fam.parse_member_name(name) == (family, n, seed)
-    assert fam.is_member_name(name)
-    assert not fam.is_member_name(name.replace("-n", "-n0"))
+    assert families.parse_member_name(name) == (family, n, seed)
+    assert families.is_member_name(name)
+    assert not families.is_member_name(name.replace("-n", "-n0"))
 
 
 def test_same_name_same_grasp_across_processes():
@@ -170,12 +169,12 @@ def test_same_name_same_grasp_across_processes():
 
 
 def test_different_members_differ():
-    hashes = {instances.build(f"{f}-n8-s{s}").content_hash for f in fam.FAMILY_IDS
+    hashes = {instances.build(f"{f}-n8-s{s}").content_hash for f in families.FAMILY_IDS
               for s in range(4)}
     assert len(hashes) == 12
 
 
-@pytest.mark.parametrize("family", list(fam.FAMILY_IDS))
+@pytest.mark.parametrize("family", list(families.FAMILY_IDS))
 def test_every_size_builds_within_the_ranges(family):
     for n in range(2, 257):
         g = instances.build(f"{family}-n{n}-s{n % 5}")
@@ -195,10 +194,10 @@ def test_every_size_builds_within_the_ranges(family):
         assert np.linalg.norm(torque) <= 0.02
 
 
-@pytest.mark.parametrize("family", list(fam.FAMILY_IDS))
+@pytest.mark.parametrize("family", list(families.FAMILY_IDS))
 def test_contacts_lie_on_the_surface_with_its_normals(family):
     for seed in range(5):
-        m = fam.member(f"{family}-n64-s{seed}")
+        m = families.member(f"{family}-n64-s{seed}")
         g, size = m.grasp, m.size
         assert (m.family, m.n, m.seed) == (family, 64, seed) and 0.1 <= m.mass <= 1.0
         assert np.all((0.03 <= size) & (size <= 0.08))
@@ -231,15 +230,15 @@ def test_contacts_are_spread_not_clustered():
 
 def test_members_are_mostly_force_closure():
     """Measured over seeds 0–4: every member with n ≥ 6 is force closure."""
-    for family in fam.FAMILY_IDS:
+    for family in families.FAMILY_IDS:
         for n in (6, 16, 64):
             for seed in range(5):
-                g = instances.build(fam.member_name(family, n, seed))
+                g = instances.build(families.member_name(family, n, seed))
                 status, margin = closure_margin(g)
                 assert g.equilibrium.rank == 6 and status == "Solved" and margin > 1e-6
 
 
-# -- disturbance profiles ----------------------------------------------------------------
+# -- load profiles ----------------------------------------------------------------
 
 
 def test_load_profile_names():

@@ -53,7 +53,7 @@ def test_squeeze_start_balances_the_wrench_with_nonzero_forces(name):
             assert np.linalg.norm(x[:3]) > 0.1
 
 
-def test_high_profile_sets_exact_bounds_and_passes_the_checker_at_1e_10():
+def test_high_settings_set_exact_bounds_and_passes_the_checker_at_1e_10():
     g = instances.build("nosecone")
     for sid in ("barrier:ipopt", "margin:ipopt"):
         result = get(sid).solve(g, "high")

@@ -13,23 +13,21 @@ from typer.testing import CliRunner
 
 from gfobench.benchmarks import suites
 from gfobench.benchmarks.cli import app
-from gfobench.problems import families as fam
-from gfobench.problems import instances, load
-from gfobench.problems import load_ratio as lr
+from gfobench.problems import families, instances, load, load_ratio
 from gfobench.problems.contacts import FRICTIONLESS, HARD, SOFT
 from gfobench.solvers import get
 
 VARIANTS = {"soft": {SOFT}, "frictionless": {FRICTIONLESS}, "mixed": {HARD, SOFT, FRICTIONLESS}}
 
 
-@given(shape=st.sampled_from(list(fam.FAMILY_IDS)), variant=st.sampled_from(list(VARIANTS)),
+@given(shape=st.sampled_from(list(families.FAMILY_IDS)), variant=st.sampled_from(list(VARIANTS)),
        n=st.integers(3, 24), seed=st.integers(0, 50))
 def test_a_variant_is_its_hard_member_with_other_models(shape, variant, n, seed):
     family = f"{shape}-{variant}"
-    name = fam.member_name(family, n, seed)
-    assert fam.parse_member_name(name) == (family, n, seed)
-    assert fam.split_family(family) == (shape, variant)
-    grasp, hard = instances.build(name), instances.build(fam.member_name(shape, n, seed))
+    name = families.member_name(family, n, seed)
+    assert families.parse_member_name(name) == (family, n, seed)
+    assert families.split_family(family) == (shape, variant)
+    grasp, hard = instances.build(name), instances.build(families.member_name(shape, n, seed))
     assert grasp.name == name
     assert np.array_equal(grasp.positions, hard.positions)
     assert np.array_equal(grasp.normals, hard.normals)
@@ -37,7 +35,7 @@ def test_a_variant_is_its_hard_member_with_other_models(shape, variant, n, seed)
     assert set(grasp.models.tolist()) == VARIANTS[variant]
     soft, frictionless = grasp.models == SOFT, grasp.models == FRICTIONLESS
     torsion = grasp.torsion[soft]
-    assert np.all((torsion >= fam.TORSION_RANGE[0]) & (torsion <= fam.TORSION_RANGE[1]))
+    assert np.all((torsion >= families.TORSION_RANGE[0]) & (torsion <= families.TORSION_RANGE[1]))
     assert np.isnan(grasp.torsion[~soft]).all()
     assert np.isnan(grasp.mu[frictionless]).all()
     assert np.array_equal(grasp.mu[~frictionless], hard.mu[~frictionless])
@@ -51,14 +49,14 @@ def test_a_variant_is_its_hard_member_with_other_models(shape, variant, n, seed)
 
 def test_hard_members_keep_their_names_and_content():
     """The hard families are unchanged by the variants (their names have no model)."""
-    assert fam.parse_member_name("box-n8-s2") == ("box", 8, 2)
-    assert fam.member("box-n8-s2").grasp.models.tolist() == [HARD] * 8
+    assert families.parse_member_name("box-n8-s2") == ("box", 8, 2)
+    assert families.member("box-n8-s2").grasp.models.tolist() == [HARD] * 8
     for bad in ("box-hard-n8-s1", "box-soft-frictionless-n8-s1", "cube-soft-n8-s1"):
-        assert not fam.is_member_name(bad)
+        assert not families.is_member_name(bad)
 
 
 def _margin(name: str) -> float:
-    result = get("margin:clarabel").solve(lr.build(name))
+    result = get("margin:clarabel").solve(load_ratio.build(name))
     assert result.status in ("optimal", "infeasible")
     return result.objective if result.status == "optimal" else -np.inf
 
@@ -67,8 +65,8 @@ def test_frictionless_grasps_need_many_contacts():
     """Four frictionless contacts on a box cannot even hold w = 0 with fmin > 0 (ker G is
     empty); twelve can, and hold the member's load. Frictionless contacts on a sphere push
     through its centre (rank G = 3): the load is the hard member's force, no torque."""
-    assert lr.rest_margin(instances.build("box-frictionless-n4-s1")) < 0
-    assert lr.rest_margin(instances.build("box-frictionless-n12-s1")) > 0
+    assert load_ratio.rest_margin(instances.build("box-frictionless-n4-s1")) < 0
+    assert load_ratio.rest_margin(instances.build("box-frictionless-n12-s1")) > 0
     assert _margin("box-frictionless-n12-s1") > 0
     sphere = instances.build("sphere-frictionless-n8-s2")
     assert sphere.equilibrium.rank == 3
@@ -81,7 +79,7 @@ def test_load_ratio_members_of_every_model_have_the_labels_their_margins_give():
     independent margin solve of each member says."""
     for base in suites.MODEL_BASES:
         for ratio in (0.9, 1.1):
-            member = lr.member(lr.member_name(base, ratio))
+            member = load_ratio.member(load_ratio.member_name(base, ratio))
             s = _margin(member.grasp.name)
             assert member.label == ("feasible" if s > 0 else "infeasible"), (base, ratio, s)
 
@@ -91,7 +89,7 @@ def test_the_default_suite_holds_every_contact_model_in_agreement_and_feasibilit
     for section in ("agreement", "feasibility"):
         names = [n for s in default.sections if s.name == section
                  for n in suites.instance_names(s)]
-        models = set().union(*(lr.build(n).model_names for n in names))
+        models = set().union(*(load_ratio.build(n).model_names for n in names))
         assert models == {"hard", "soft", "frictionless"}, section
         assert any("-soft" in n for n in names) and any("-mixed" in n for n in names)
 
@@ -108,5 +106,5 @@ def test_instances_lists_and_exports_the_variants(tmp_path):
         out = tmp_path / f"{name}.json"
         exported = runner.invoke(app, ["instances", "export", name, "-o", str(out)])
         assert exported.exit_code == 0, exported.output
-        assert load(out).content_hash == lr.build(name).content_hash
+        assert load(out).content_hash == load_ratio.build(name).content_hash
         assert json.loads(out.read_text())["name"] == name

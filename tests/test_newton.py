@@ -23,7 +23,7 @@ from gfobench.problems.check import check
 from gfobench.problems.cost import phi_at
 from gfobench.problems.grasp import RECORD_FIELDS
 from gfobench.solvers import get
-from gfobench.solvers.newton import kernels as K
+from gfobench.solvers.newton import kernels
 from gfobench.solvers.newton.solver import cost_in_y, kernel_coordinates
 
 SOLVERS = ("barrier:newton", "barrier:newton-phase1")
@@ -45,22 +45,22 @@ def force_error(t: np.ndarray, reference: np.ndarray) -> float:
     return float(np.max(np.abs(t - reference)) / np.max(np.abs(reference)))
 
 
-def assert_matches(grasp: Grasp, result, optimum: oracle.Optimum, profile: str) -> None:
+def assert_matches(grasp: Grasp, result, optimum: oracle.Optimum, level: str) -> None:
     assert result.status == "optimal", result.info
-    assert check(grasp, result.forces, tol=profile).passed
+    assert check(grasp, result.forces, tol=level).passed
     assert abs(result.objective - optimum.V) <= V_TOL * optimum.V
     assert abs(check(grasp, result.forces).barrier_cost - optimum.V) <= V_TOL * optimum.V
-    assert force_error(result.forces, optimum.t) <= FORCE_TOL[profile]
+    assert force_error(result.forces, optimum.t) <= FORCE_TOL[level]
 
 
 # -- built-in instances -------------------------------------------------------------------
-@pytest.mark.parametrize("profile", ["default", "high"])
+@pytest.mark.parametrize("level", ["default", "high"])
 @pytest.mark.parametrize("solver_id", SOLVERS)
 @pytest.mark.parametrize("name", instances.builtin_names())
-def test_builtin_instances_match_the_oracle(name, solver_id, profile):
+def test_builtin_instances_match_the_oracle(name, solver_id, level):
     grasp, optimum = builtin(name)
     assert optimum is not None, "every built-in instance is feasible"
-    assert_matches(grasp, get(solver_id).solve(grasp, profile), optimum, profile)
+    assert_matches(grasp, get(solver_id).solve(grasp, level), optimum, level)
 
 
 @pytest.mark.parametrize("solver_id", SOLVERS)
@@ -108,7 +108,7 @@ MODEL_LISTS = st.lists(st.sampled_from(["hard", "soft", "frictionless"]), min_si
                        max_size=5)
 
 
-def verdicts(grasp: Grasp, profile: str = "default") -> None:
+def verdicts(grasp: Grasp, level: str = "default") -> None:
     """Every claim of both solvers against the oracle's margin and optimum."""
     s_star = oracle.margin(grasp)
     scale = float(np.max(grasp.fmax))
@@ -116,13 +116,13 @@ def verdicts(grasp: Grasp, profile: str = "default") -> None:
           "infeasible" if s_star < -BORDER * scale else "borderline")
     optimum = oracle.barrier_optimum(grasp) if s_star > BORDER * scale else None
     for solver_id in SOLVERS:
-        result = get(solver_id).solve(grasp, profile)
+        result = get(solver_id).solve(grasp, level)
         report = check(grasp, result.forces, result.certificate)
         assert result.status != "optimal" or s_star > 0.0, "optimal on an infeasible grasp"
         assert result.status != "infeasible" or s_star <= 0.0, "infeasible on a feasible one"
         assert report.certificate_verified in (None, True), "a certificate the checker rejects"
         if optimum is not None and s_star > 1e-3 * scale:
-            assert_matches(grasp, result, optimum, profile)
+            assert_matches(grasp, result, optimum, level)
         if s_star < -BORDER * scale:
             assert result.status == "infeasible" or solver_id == "barrier:newton"
         if solver_id == "barrier:newton-phase1" and s_star < -BORDER * scale:
@@ -137,19 +137,19 @@ def test_random_grasps_agree_with_the_oracle(models, seed, load):
 
 @settings(max_examples=25)
 @given(models=MODEL_LISTS, seed=st.integers(0, 2**31), load=st.floats(0.0, 10.0))
-def test_random_grasps_at_the_high_profile(models, seed, load):
+def test_random_grasps_at_the_high_settings(models, seed, load):
     verdicts(oracle.loaded_grasp(seed, models, load), "high")
 
 
 # -- the procedure's paths ----------------------------------------------------------------------
-TWODISK = instances.build("twodisk-rest")
+TWODISK_REST = instances.build("twodisk-rest")
 #: vertical load at which the two-disk hand's feasible set shrinks to a point:
 #: each finger's friction cone meets its force ball (2 μ fmax / √(1 + μ²))
 LIMIT_LOAD = 2 * 0.8 * 10.0 / np.sqrt(1 + 0.8**2)
 
 
 def test_overloaded_twodisk_is_infeasible_by_proposition_3_with_a_verified_certificate():
-    grasp = TWODISK.with_wrench((0, 0, -20.0, 0, 0, 0), "overloaded")
+    grasp = TWODISK_REST.with_wrench((0, 0, -20.0, 0, 0, 0), "overloaded")
     result = get("barrier:newton").solve(grasp)
     assert result.status == "infeasible"
     assert result.info["proposition"] == 3 and result.info["box_margin"] < 0
@@ -196,7 +196,7 @@ def test_infeasible_scaling_members_are_proved_by_the_box_test(ratio):
 
 
 def test_the_limit_load_is_left_undecided():
-    grasp = TWODISK.with_wrench((0, 0, -LIMIT_LOAD, 0, 0, 0), "limit")
+    grasp = TWODISK_REST.with_wrench((0, 0, -LIMIT_LOAD, 0, 0, 0), "limit")
     result = get("barrier:newton").solve(grasp)
     assert result.status == "failed" and result.info["reason"] == "undetermined"
     assert result.info["reductions"] == 4
@@ -205,7 +205,7 @@ def test_the_limit_load_is_left_undecided():
 
 @pytest.mark.parametrize("solver_id", SOLVERS)
 def test_wrench_outside_range_is_infeasible_at_once(solver_id):
-    grasp = TWODISK.with_wrench((0, 0, 0, 0.1, 0, 0), "torque about the contact line")
+    grasp = TWODISK_REST.with_wrench((0, 0, 0, 0.1, 0, 0), "torque about the contact line")
     result = get(solver_id).solve(grasp)
     assert result.status == "infeasible" and result.iterations is None
     assert np.all(result.certificate.lam[np.isfinite(result.certificate.lam)] == 0)
@@ -223,7 +223,7 @@ def test_a_trivial_kernel_is_an_ordinary_case(solver_id):
 
 
 def test_options_and_warm_start_are_recorded():
-    rest = get("barrier:newton").solve(TWODISK)
+    rest = get("barrier:newton").solve(TWODISK_REST)
     grasp = instances.build("twodisk-w1")
     solver = get("barrier:newton", m=4.0, max_reductions=2)
     cold, warm = solver.solve(grasp), solver.solve(grasp, warm_start=rest)
@@ -245,10 +245,10 @@ def test_bad_options_are_refused(options):
 
 # -- the compiled SVD of the reduction ------------------------------------------------------
 def _reductions_agree(G, w, scale):
-    from gfobench.problems import equilibrium as eq
+    from gfobench.problems import equilibrium
 
-    lapack = eq.reduce_equilibrium(G, w, scale)
-    jacobi = eq.reduce_equilibrium(G, w, scale, True)
+    lapack = equilibrium.reduce_equilibrium(G, w, scale)
+    jacobi = equilibrium.reduce_equilibrium(G, w, scale, True)
     rank, Gr, wr, t_p, residual, u, T = jacobi
     assert rank == lapack[0]
     assert np.allclose(Gr @ Gr.T, np.eye(rank), atol=1e-14)
@@ -277,9 +277,9 @@ def test_jacobi_reduction_matches_lapack():
 
 @given(grasp=model_helpers.grasps(max_contacts=6))
 def test_the_kernels_read_a_grasp_record_in_its_layout(grasp):
-    """K.grasp_fields (the kernels' reading of Grasp.record) gives every float field of
+    """kernels.grasp_fields (the kernels' reading of Grasp.record) gives every float field of
     the grasp, in RECORD_FIELDS order."""
-    fields = K.grasp_fields(grasp.record, grasp.n_contacts)
+    fields = kernels.grasp_fields(grasp.record, grasp.n_contacts)
     assert len(fields) == len(RECORD_FIELDS)
     for (name, _, _), value in zip(RECORD_FIELDS, fields, strict=True):
         assert np.array_equal(value, getattr(grasp, name), equal_nan=True), name
@@ -353,22 +353,22 @@ def test_the_null_space_step_is_the_schur_step(grasp, kappa_rel):
     rounding, and step and decrement are the Schur step's where H is well conditioned
     (an active quadratic piece of V_κ̄ at the start, curvature 3/κ̄⁴, leaves the Schur
     step refined only to about 1e-5)."""
-    geo, GrT, wr, _, _, _ = K.prepare(grasp.record, grasp.models)
+    geo, GrT, wr, _, _, _ = kernels.prepare(grasp.record, grasp.models)
     m, r = GrT.shape
-    work = K.make_work(grasp.n_contacts, m)
-    A = work[K.W_BASIS]
-    dk = K.null_basis(GrT, A)
+    work = kernels.make_work(grasp.n_contacts, m)
+    A = work[kernels.W_BASIS]
+    dk = kernels.null_basis(GrT, A)
     assume(dk >= 0)
     event(f"dim ker G = {dk}")
     assert dk == m - r
     assert np.allclose(A[:, :dk].T @ A[:, :dk], np.eye(dk), rtol=0, atol=1e-14)
     assert np.allclose(GrT.T @ A[:, :dk], 0.0, rtol=0, atol=1e-14)
-    t, zero_force = K.start_point(geo, GrT, wr)
+    t, zero_force = kernels.start_point(geo, GrT, wr)
     assume(zero_force < 0)
-    g, Hb = work[K.W_GRAD], work[K.W_HESS]
-    K.barrier_derivatives(t, kappa_rel * grasp.fmin.min(), geo, K.make_scratch(), g, Hb)
-    ok, lam2 = K.null_space_step(g, Hb, A, dk, geo, work)
-    step = work[K.W_STEP].copy()
+    g, Hb = work[kernels.W_GRAD], work[kernels.W_HESS]
+    kernels.barrier_derivatives(t, kappa_rel * grasp.fmin.min(), geo, kernels.make_scratch(), g, Hb)
+    ok, lam2 = kernels.null_space_step(g, Hb, A, dk, geo, work)
+    step = work[kernels.W_STEP].copy()
     assert ok
     if dk == 0:  # no internal forces: t is the only equilibrium, the step is zero
         assert lam2 == 0.0 and not step.any()
@@ -383,20 +383,21 @@ def test_the_null_space_step_is_the_schur_step(grasp, kappa_rel):
     scale = np.abs(reduced).max() * np.abs(dy).max() + np.abs(basis.T @ g).max()
     assert np.abs(reduced @ dy + basis.T @ g).max() <= 1e-12 * scale
     assert lam2 == pytest.approx(-g @ step, rel=1e-14)
-    ok, lam2_schur, _ = K.kkt_step(g, np.zeros(r), Hb.copy(), GrT, geo, work, np.zeros(m),
+    ok, lam2_schur, _ = kernels.kkt_step(g, np.zeros(r), Hb.copy(), GrT, geo, work, np.zeros(m),
                                    0.0, 1.0)
     assert ok
     if kappa_rel == 1.0:  # no stiff quadratic piece: the Schur step is accurate too
-        assert np.allclose(step, work[K.W_STEP], rtol=0, atol=1e-8 * np.abs(work[K.W_STEP]).max())
+        assert np.allclose(step, work[kernels.W_STEP], rtol=0,
+                           atol=1e-8 * np.abs(work[kernels.W_STEP]).max())
         assert lam2 == pytest.approx(lam2_schur, rel=1e-8, abs=1e-300)
 
 
 def test_large_grasps_keep_the_schur_step():
     """dim ker G > rank G (m > 12): no null-space basis is formed."""
     grasp = load_ratio.build("sphere-n8-s0-lr0.5")
-    work = K.make_work(grasp.n_contacts, grasp.size)
+    work = kernels.make_work(grasp.n_contacts, grasp.size)
     GrT = np.ascontiguousarray(grasp.equilibrium.Gr.T)
-    assert K.null_basis(GrT, work[K.W_BASIS]) == -1
+    assert kernels.null_basis(GrT, work[kernels.W_BASIS]) == -1
 
 
 # -- the speed script (its figures are judged by people, never here) --------------------------

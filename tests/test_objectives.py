@@ -169,7 +169,7 @@ def test_only_the_objectives_section_runs_the_new_formulations():
     section = next(s for s in default.sections if s.name == "objectives")
     assert set(suites.instance_names(section)) <= set(suites.OBJECTIVE_INSTANCES)
     suite = suites.Suite("t", "test", (
-        suites.Section("agreement", ("twodisk-soft",)), section))
+        suites.SuiteSection("agreement", ("twodisk-soft",)), section))
     units = [u for u in planning.plan(suite, planning.Request("t"), "r").units
              if u.kind == "solve"]
     by_section: dict[str, set[str]] = {}

@@ -11,8 +11,7 @@ from model_helpers import random_grasp
 from gfobench.problems import Contact, Grasp, instances
 from gfobench.problems.check import check
 from gfobench.problems.evaluate import constraint_values
-from gfobench.solvers import get
-from gfobench.solvers import pyramid_qp as pqp
+from gfobench.solvers import get, pyramid_qp
 from gfobench.solvers.pyramid import FACETS, FRICTION, VARIANTS, pyramid_rows
 
 LP_IDS = ("pyramid-lp:highs", "pyramid-lp:clarabel")
@@ -274,7 +273,7 @@ def test_qp_warm_start_reaches_the_backends_that_take_it():
         solver = get(f"pyramid-qp:{backend}")
         cold = solver.solve(grasp)
         warm = solver.solve(grasp, warm_start=cold)
-        assert warm.info["warm"] == (backend in pqp.WARM)
+        assert warm.info["warm"] == (backend in pyramid_qp.WARM)
         assert warm.objective == pytest.approx(cold.objective, rel=1e-5)
 
 

@@ -9,8 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from gfobench.benchmarks import pyramid_bounds as PB
-from gfobench.benchmarks import references as R
+from gfobench.benchmarks import pyramid_bounds, references
 from gfobench.benchmarks.metrics import OBJECTIVE_TOL, relative_gap
 from gfobench.problems import load
 from gfobench.problems.check import (
@@ -39,7 +38,7 @@ def _grasp(name: str):
 @pytest.fixture(scope="module")
 def fivefinger_reference():
     grasp = build("fivefinger")
-    row = R.reference(grasp, "barrier")
+    row = references.reference(grasp, "barrier")
     t = grasp.t_from_contact_forces(__import__("json").loads(row["forces"]))
     return grasp, row, t
 
@@ -47,7 +46,7 @@ def fivefinger_reference():
 def test_the_barrier_reference_is_certified(fivefinger_reference):
     grasp, row, t = fivefinger_reference
     assert row["status"] == "certified", row
-    assert row["bound"] <= R.CERTIFY_TOL and row["method_gap"] <= R.METHODS_TOL
+    assert row["bound"] <= references.CERTIFY_TOL and row["method_gap"] <= references.METHODS_TOL
     assert check(grasp, t, tol="high").passed
 
 
@@ -70,31 +69,31 @@ def test_the_barrier_bound_holds_at_perturbed_forces(fivefinger_reference, seed,
 @pytest.mark.parametrize("name", ["twodisk-rest", "fivefinger"])
 def test_the_margin_bound_is_above_every_answer(name):
     grasp = build(name)
-    row = R.reference(grasp, "margin")
+    row = references.reference(grasp, "margin")
     assert row["status"] == "certified", row
-    t, multipliers = R._margin_clarabel(grasp, 1e-10)
+    t, multipliers = references._margin_clarabel(grasp, 1e-10)
     upper = margin_upper_bound(grasp, multipliers)
     for solver in ("margin:clarabel", "margin:ipopt", "margin:ecos"):
         result = get(solver).solve(grasp, "high")
         assert check(grasp, result.forces, tol="high").min_margin <= upper
-    assert relative_gap(upper, row["objective"], "margin") <= R.CERTIFY_TOL * 10
+    assert relative_gap(upper, row["objective"], "margin") <= references.CERTIFY_TOL * 10
 
 
 def test_a_reference_whose_certificate_fails_is_uncertain(monkeypatch):
     grasp = build("twodisk-rest")
-    monkeypatch.setattr(R, "barrier_bound", lambda g, t: BarrierBound(1.0, 1.0, 0.0, 1e-3))
-    row = R.reference(grasp, "barrier")
+    monkeypatch.setattr(references, "barrier_bound", lambda g, t: BarrierBound(1.0, 1.0, 0.0, 1e-3))
+    row = references.reference(grasp, "barrier")
     assert row["status"] == "uncertain" and "proven gap" in row["reason"]
 
 
 def test_methods_that_disagree_make_the_reference_uncertain(monkeypatch):
-    monkeypatch.setattr(R, "METHODS_TOL", -1.0)
-    row = R.reference(build("twodisk-rest"), "margin")
+    monkeypatch.setattr(references, "METHODS_TOL", -1.0)
+    row = references.reference(build("twodisk-rest"), "margin")
     assert row["status"] == "uncertain" and "differ" in row["reason"]
 
 
 def test_an_infeasible_instance_has_an_infeasible_reference():
-    row = R.reference(build("fivefinger-lr2"), "barrier")
+    row = references.reference(build("fivefinger-lr2"), "barrier")
     assert row["status"] == "infeasible" and row["objective"] is None
 
 
@@ -104,7 +103,7 @@ def test_the_required_solvers_reach_high(name):
     certified reference on the built-ins and on two-contact friction grips (μ 0.1–0.5)."""
     grasp = _grasp(name)
     for formulation, solvers in HIGH_SOLVERS.items():
-        row = R.reference(grasp, formulation)
+        row = references.reference(grasp, formulation)
         if row["status"] != "certified":
             continue
         for solver in solvers:
@@ -124,11 +123,11 @@ def _pyramid_case(name: str):
     from gfobench.solvers.pyramid import pyramid_rows
 
     grasp = build(name)
-    rows = pyramid_rows(grasp, "inner", R.PYRAMID_FACETS)
-    qp, lp = R.reference(grasp, "pyramid-qp"), R.reference(grasp, "pyramid-lp")
+    rows = pyramid_rows(grasp, "inner", references.PYRAMID_FACETS)
+    qp, lp = references.reference(grasp, "pyramid-qp"), references.reference(grasp, "pyramid-lp")
     t_qp = grasp.t_from_contact_forces(__import__("json").loads(qp["forces"]))
     t_lp = grasp.t_from_contact_forces(__import__("json").loads(lp["forces"]))
-    radius = PB.force_radius(grasp, "inner", R.PYRAMID_FACETS)
+    radius = pyramid_bounds.force_radius(grasp, "inner", references.PYRAMID_FACETS)
     return grasp, rows, radius, (t_qp, qp["objective"]), (t_lp, lp["objective"])
 
 
@@ -138,23 +137,24 @@ def pyramid_cases():
 
 
 def test_the_reference_methods_solve_the_rows_that_are_bounded():
-    for method in (*R.METHODS["pyramid-lp"], *R.METHODS["pyramid-qp"]):
+    for method in (*references.METHODS["pyramid-lp"], *references.METHODS["pyramid-qp"]):
         solver = get(method)
         assert getattr(solver, "variant", "inner") == "inner", method
-        assert solver.facets == R.PYRAMID_FACETS, method
+        assert solver.facets == references.PYRAMID_FACETS, method
 
 
 @pytest.mark.parametrize("formulation", ["pyramid-qp", "pyramid-lp"])
 @pytest.mark.parametrize("name", PYRAMID_INSTANCES)
 def test_the_pyramid_references_are_certified(name, formulation):
-    row = R.reference(build(name), formulation)
+    row = references.reference(build(name), formulation)
     assert row["status"] == "certified", row
-    assert 0.0 <= row["bound"] <= R.CERTIFY_TOL and row["method_gap"] <= R.METHODS_TOL
+    assert 0.0 <= row["bound"] <= references.CERTIFY_TOL
+    assert row["method_gap"] <= references.METHODS_TOL
 
 
 def test_a_pyramid_reference_whose_bound_fails_is_uncertain(monkeypatch):
-    monkeypatch.setattr(R, "pyramid_bound", lambda g, f, t, v: 0.5 * v)
-    row = R.reference(build("twodisk-rest"), "pyramid-qp")
+    monkeypatch.setattr(references, "pyramid_bound", lambda g, f, t, v: 0.5 * v)
+    row = references.reference(build("twodisk-rest"), "pyramid-qp")
     assert row["status"] == "uncertain" and "proven gap" in row["reason"]
 
 
@@ -166,12 +166,12 @@ def test_a_worse_point_has_a_clearly_positive_proven_gap(pyramid_cases, name, th
     grasp, rows, radius, (t_qp, p_star), (t_lp, s_star) = pyramid_cases[name]
     t = (1 - theta) * t_qp + theta * t_lp  # QP-feasible, ½‖t‖² > p* (unique optimum)
     cost = 0.5 * float(t @ t)
-    d = PB.qp_certificate(grasp, rows.C, rows.g, t)
+    d = pyramid_bounds.qp_certificate(grasp, rows.C, rows.g, t)
     assert d <= p_star * (1 + 1e-12)
     assert (cost - d) / cost >= (cost - p_star) / cost * (1 - 1e-6) > 1e-6
     t = (1 - theta) * t_lp + theta * t_qp  # its margin s < s*
     s = float(-np.max(rows.C @ t + rows.g))
-    U = PB.lp_certificate(grasp, rows.C, rows.g, t, s, radius)
+    U = pyramid_bounds.lp_certificate(grasp, rows.C, rows.g, t, s, radius)
     assert U >= s_star * (1 - 1e-12)
     assert (U - s) / max(abs(s), 1e-6) >= (s_star - s) / max(abs(s), 1e-6) > 1e-6
 
@@ -188,15 +188,16 @@ def test_the_pyramid_dual_bounds_never_cross_the_optimum(pyramid_cases, name, se
     rank, n_rows = grasp.equilibrium.wr.size, rows.n_rows
     sparse = rng.random(n_rows) < 0.3
     for fit, compare in (
-        (PB.qp_multipliers(grasp, rows.C, rows.g, t_qp, 1e-8), "qp"),
-        (PB.lp_multipliers(grasp, rows.C, rows.g, t_lp, s_star, 1e-8), "lp"),
+        (pyramid_bounds.qp_multipliers(grasp, rows.C, rows.g, t_qp, 1e-8), "qp"),
+        (pyramid_bounds.lp_multipliers(grasp, rows.C, rows.g, t_lp, s_star, 1e-8), "lp"),
     ):
         nu = rng.standard_normal(rank) * size + (fit[0] if near else 0.0)
         mu = np.abs(rng.standard_normal(n_rows)) * size * sparse + (fit[1] if near else 0.0)
         if compare == "qp":
-            assert PB.qp_dual_bound(grasp, rows.C, rows.g, nu, mu) <= p_star * (1 + 1e-12)
+            bound = pyramid_bounds.qp_dual_bound(grasp, rows.C, rows.g, nu, mu)
+            assert bound <= p_star * (1 + 1e-12)
         else:
             if rng.random() < 0.5 and mu.sum() > 0:
                 mu = mu / mu.sum()  # a dual-feasible Σμ = 1
-            U = PB.lp_dual_bound(grasp, rows.C, rows.g, nu, mu, radius)
+            U = pyramid_bounds.lp_dual_bound(grasp, rows.C, rows.g, nu, mu, radius)
             assert U >= s_star * (1 - 1e-12)

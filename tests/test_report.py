@@ -20,7 +20,17 @@ from typer.testing import CliRunner
 
 from gfobench.benchmarks import paper, reporting, store
 from gfobench.benchmarks.cli import app
-from gfobench.report import Panel, Plot, Report, Section, Table, Trace, figures, html, write_report
+from gfobench.report import (
+    Panel,
+    Plot,
+    Report,
+    ReportSection,
+    Table,
+    Trace,
+    figures,
+    html,
+    write_report,
+)
 
 #: (id, title) of every section, in order: stable so that two reports diff
 SECTIONS = (
@@ -252,7 +262,7 @@ def test_unwritable_output_is_one_line_and_exit_2(synthetic, tmp_path):
 
 def test_escaping_in_the_view_alone(tmp_path):
     name = '<img src=x onerror="alert(1)">'
-    report = Report(name, name, (Section("s", name, (
+    report = Report(name, name, (ReportSection("s", name, (
         Table("t", name, pd.DataFrame({name: [name, 1.5]})),
         Plot("p", name, (Panel(name, name, name),),
              (Trace(name, (name, "b"), (1.0, 2.0), style="bar", hover=(name, name)),)),
@@ -290,7 +300,7 @@ def test_format_number(value, text):
 
 def test_percent_columns_show_percentages_and_keep_fractions(tmp_path):
     frame = pd.DataFrame({"solver": ["a", "b"], "success_rate": [0.9375, np.nan]})
-    report = Report("t", "s", (Section("s", "S", (
+    report = Report("t", "s", (ReportSection("s", "S", (
         Table("rates", "Rates", frame, percent=("success_rate",)),)),))
     page = html.render_html(report)
     assert '<td class="num" data-sort="0.9375">93.8 %</td>' in page

@@ -171,8 +171,8 @@ def test_bad_options_exit_2_with_one_line(tmp_path, args, message):
 
 def test_plan_merges_sections_and_lists_unsupported(fakes):
     suite = suites.Suite("t", "test", (
-        suites.Section("agreement", ("fivefinger-lr0.5", "twodisk-soft")),
-        suites.Section("perf", ("fivefinger-lr0.5",), repeats=3, warm=True),
+        suites.SuiteSection("agreement", ("fivefinger-lr0.5", "twodisk-soft")),
+        suites.SuiteSection("perf", ("fivefinger-lr0.5",), repeats=3, warm=True),
     ))
     request = planning.Request("t", solvers=(STEADY, "pyramid-qp:osqp"))
     plan = planning.plan(suite, request, "rid")
@@ -301,10 +301,11 @@ def test_cold_solves_build_their_model_and_warm_ones_reuse_it(solver_id, monkeyp
 def test_a_tracking_unit_runs_in_a_worker(tmp_path):
     from gfobench.problems import load_ratio
 
-    grasp = load_ratio.build(planning.TWODISK)
+    grasp = load_ratio.build(planning.TRACKING_INSTANCE)
     unit = planning.Unit(planning.tracking_key("w1", 0.05, "predictor"), "tracking",
-                         planning.TWODISK, profile="w1", dt=0.05, law="predictor",
-                         time_limit=120.0, meta=planning.instance_meta(planning.TWODISK, grasp))
+                         planning.TRACKING_INSTANCE, profile="w1", dt=0.05, law="predictor",
+                         time_limit=120.0,
+                         meta=planning.instance_meta(planning.TRACKING_INSTANCE, grasp))
     with runner.Supervisor("t", 1, tmp_path / "workers.log") as supervisor:
         record = supervisor.run(unit)
     assert record["error"] is None and record["rows"] == []

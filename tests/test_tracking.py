@@ -1,4 +1,4 @@
-"""Tracking along the two-disk experiment's disturbance profiles (paper §5): the paper's
+"""Tracking along the two-disk experiment's load profiles (paper §5): the paper's
 law needs its clamp where the optimal cost moves, the corrected predictor keeps ∂V/∂y near
 zero there and follows the moving optimum."""
 
@@ -11,7 +11,7 @@ from gfobench.problems import instances
 from gfobench.solvers.newton.batch import solve_batch
 from gfobench.solvers.newton.tracking import LAWS, Tracking, track
 
-TWODISK = instances.build("twodisk-rest")
+TWODISK_REST = instances.build("twodisk-rest")
 
 
 @pytest.fixture(scope="module")
@@ -19,8 +19,8 @@ def w1_fine() -> dict[str, Tracking]:
     """Both laws, and y frozen (the paper's law with ζ clamped to 0: t only carried along
     with the wrench), along w1 at 1 ms."""
     times, wrenches = instances.load_profile("w1", 0.001)
-    runs = {law: track(TWODISK, times, wrenches, law=law) for law in LAWS}
-    runs["frozen"] = track(TWODISK, times, wrenches, law="paper", zeta_max=0.0)
+    runs = {law: track(TWODISK_REST, times, wrenches, law=law) for law in LAWS}
+    runs["frozen"] = track(TWODISK_REST, times, wrenches, law="paper", zeta_max=0.0)
     return runs
 
 
@@ -57,7 +57,7 @@ def test_the_predictor_keeps_the_gradient_near_zero(w1_fine):
 def test_the_predictor_follows_the_moving_optimum(w1_fine):
     times, wrenches = instances.load_profile("w1", 0.001)
     samples = np.arange(14900, 19400, 50)
-    optima = solve_batch([TWODISK.with_wrench(wrenches[k]) for k in samples])
+    optima = solve_batch([TWODISK_REST.with_wrench(wrenches[k]) for k in samples])
     assert set(optima.status) == {"optimal"}
     exact = np.array(optima.forces)
     predictor = np.max(np.abs(w1_fine["predictor"].forces[samples] - exact))
@@ -67,28 +67,28 @@ def test_the_predictor_follows_the_moving_optimum(w1_fine):
 
 def test_the_paper_sample_time():
     times, wrenches = instances.load_profile("w2", 0.05)
-    run = track(TWODISK, times, wrenches)
+    run = track(TWODISK_REST, times, wrenches)
     settled = np.flatnonzero((times > 5.0) & (times < 8.0))
-    exact = solve_batch([TWODISK.with_wrench(wrenches[settled[0]])]).forces[0]
+    exact = solve_batch([TWODISK_REST.with_wrench(wrenches[settled[0]])]).forces[0]
     assert np.allclose(run.forces[settled], exact, atol=1e-9)
 
 
 def test_bad_input_is_refused():
     times, wrenches = instances.load_profile("rest", 0.05)
     with pytest.raises(ValueError, match="law"):
-        track(TWODISK, times, wrenches, law="pid")
+        track(TWODISK_REST, times, wrenches, law="pid")
     with pytest.raises(ValueError, match="outside range"):
-        track(TWODISK, times, np.tile([0, 0, 0, 0.1, 0, 0], (len(times), 1)))
+        track(TWODISK_REST, times, np.tile([0, 0, 0, 0.1, 0, 0], (len(times), 1)))
     with pytest.raises(ValueError, match="increase"):
-        track(TWODISK, times[::-1], wrenches)
+        track(TWODISK_REST, times[::-1], wrenches)
     with pytest.raises(ValueError, match="gain"):
-        track(TWODISK, times, wrenches, gain=0.0)
+        track(TWODISK_REST, times, wrenches, gain=0.0)
 
 
 def test_a_given_start_is_carried_onto_the_equilibrium_set():
     times, wrenches = instances.load_profile("rest", 0.05)
     start = np.array([6.0, 0.1, 0.0, -6.0, 0.0, 0.2])
-    run = track(TWODISK, times[:3], wrenches[:3], start=start)
-    assert np.allclose(TWODISK.G @ run.forces[0], 0.0, atol=1e-12)
-    rest = solve_batch([TWODISK]).forces[0]
+    run = track(TWODISK_REST, times[:3], wrenches[:3], start=start)
+    assert np.allclose(TWODISK_REST.G @ run.forces[0], 0.0, atol=1e-12)
+    rest = solve_batch([TWODISK_REST]).forces[0]
     assert np.allclose(run.forces[-1], rest, atol=1e-6)

@@ -6,13 +6,13 @@ import numpy as np
 import pytest
 
 from gfobench.problems import instances
-from gfobench.problems.check import PROFILE_TOL, check
+from gfobench.problems.check import SETTINGS_TOL, check
 from gfobench.solvers import SETTINGS, STATUSES, Result, get
 from gfobench.solvers.base import Settings, Status
 
 
 def test_the_settings_type_names_the_checkers_tolerances():
-    assert SETTINGS == get_args(Settings) == tuple(PROFILE_TOL) == ("low", "default", "high")
+    assert SETTINGS == get_args(Settings) == tuple(SETTINGS_TOL) == ("low", "default", "high")
     grasp = instances.build("twodisk-rest")
     assert [check(grasp, None, tol=level).tol for level in SETTINGS] == [1e-4, 1e-7, 1e-9]
 

@@ -25,8 +25,8 @@ from gfobench.problems import Grasp
 from gfobench.problems.grasp import RECORD_FIELDS, split_records
 
 from ..frames import force_columns, force_rows
-from . import kernels as K
-from .solver import PROFILE_EPS, BarrierNewton
+from . import kernels
+from .solver import SETTINGS_EPS, BarrierNewton
 
 #: the per-grasp fields of a batch, in :func:`solve_arrays`' order (a Grasp's record
 #: order), with their shapes
@@ -84,7 +84,7 @@ class BatchResult:
 
 
 def solve_batch(grasps: Sequence[Grasp], settings: str = "default", **options) -> BatchResult:
-    """Solve every grasp of ``grasps`` with ``barrier:newton`` at profile ``settings``.
+    """Solve every grasp of ``grasps`` with ``barrier:newton`` at accuracy level ``settings``.
 
     ``options`` are :class:`gfobench.solvers.newton.solver.BarrierNewton`'s (κ_rel, m, …).
     Grasps may mix contact-model sequences; each sequence is one compiled batch.
@@ -126,23 +126,23 @@ def solve_arrays(models, positions, normals, mu, fmin, fmax, weights, torsion, r
     models : (n,) int model codes, shared by every grasp.
     positions … external_wrench : the per-grasp arrays of :data:`FIELDS` (SI units,
         the layout of :class:`~gfobench.problems.Grasp`'s attributes with a leading N).
-    settings : accuracy profile;  names : grasp names for the results of the grasps handed
+    settings : accuracy settings;  names : grasp names for the results of the grasps handed
         to the single solver (default ``batch-<k>``);  options : BarrierNewton's.
     """
     solver = BarrierNewton(**options)
-    eps = PROFILE_EPS[settings]
+    eps = SETTINGS_EPS[settings]
     models = _read_only(models, np.int64)
     arrays = [_read_only(a, float) for a in (positions, normals, mu, fmin, fmax, weights,
                                              torsion, reference_point, external_wrench)]
-    codes, t, V, steps = K.barrier_batch(arrays[0], arrays[1], models, *arrays[2:],
+    codes, t, V, steps = kernels.barrier_batch(arrays[0], arrays[1], models, *arrays[2:],
                                          solver.kappa_rel, eps, solver.max_iterations)
-    optimal = codes == K.OPTIMAL
+    optimal = codes == kernels.OPTIMAL
     status = np.where(optimal, "optimal", "infeasible").astype("<U10")
     forces: list[np.ndarray | None] = [row if ok else None
                                        for row, ok in zip(t, optimal.tolist(), strict=True)]
     objective = np.where(optimal, V, np.nan)
     iterations = steps
-    for k in np.flatnonzero((codes != K.OPTIMAL) & (codes != K.OUTSIDE_RANGE)):
+    for k in np.flatnonzero((codes != kernels.OPTIMAL) & (codes != kernels.OUTSIDE_RANGE)):
         grasp = Grasp(name=names[k] if names is not None else f"batch-{k}", positions=arrays[0][k],
                       normals=arrays[1][k], models=models, mu=arrays[2][k], fmin=arrays[3][k],
                       fmax=arrays[4][k], weights=arrays[5][k], torsion=arrays[6][k],

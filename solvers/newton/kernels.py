@@ -36,7 +36,7 @@ of the Schur system (one extra row and column).
 
 import numpy as np
 
-from gfobench.problems import equilibrium as eq
+from gfobench.problems import equilibrium
 from gfobench.problems._jit import njit
 from gfobench.problems.contacts import COMPONENTS, FRICTIONLESS, HARD, SOFT
 from gfobench.problems.contacts import friction_alpha_kernel as friction_alpha
@@ -114,7 +114,7 @@ FEASIBLE = 8
 #: phase I: the centred duality gap proves s* < 0
 INFEASIBLE = 9
 #: phase I: the gap closed below its tolerance with s* ≈ 0 (|s*| ≤ the tolerance)
-BORDERLINE = 10
+STATUS_BORDERLINE = 10
 #: a contact's force p_i is zero on the whole equilibrium set (σ has its kink there)
 ZERO_FORCE = 11
 
@@ -175,7 +175,7 @@ def make_work(n, m):
 @njit
 def contact_geometry(models, normals, mu, fmin, fmax, weights, torsion):
     """The ``geo`` tuple of a grasp (see the module docstring)."""
-    offsets = eq.contact_offsets(models)
+    offsets = equilibrium.contact_offsets(models)
     alpha = friction_alpha(mu)
     e = torsion / mu
     return (models, offsets, normals, alpha, fmin, fmax, e, weights)
@@ -900,11 +900,11 @@ def barrier_core(positions, normals, models, mu, fmin, fmax, weights, torsion,
     (code, V, steps, κ̄): code OPTIMAL, OUTSIDE_RANGE, NOT_IN_OMEGA or a Newton failure;
     V = V_κ̄(t_out) (= V_0 when OPTIMAL).
     """
-    G = eq.grasp_matrix(positions, normals, models, reference_point)
-    scale = eq.wrench_scale(eq.grasp_length(positions, reference_point))
-    rank, Gr, wr, t_p, residual, u, T = eq.reduce_equilibrium(G, wrench, scale, True)
+    G = equilibrium.grasp_matrix(positions, normals, models, reference_point)
+    scale = equilibrium.wrench_scale(equilibrium.grasp_length(positions, reference_point))
+    rank, Gr, wr, t_p, residual, u, T = equilibrium.reduce_equilibrium(G, wrench, scale, True)
     kappa = kappa_rel * np.min(fmin)
-    if residual > eq.RANGE_TOL:
+    if residual > equilibrium.RANGE_TOL:
         u_out[:] = u
         return OUTSIDE_RANGE, np.nan, 0, kappa
     geo = contact_geometry(models, normals, mu, fmin, fmax, weights, torsion)
@@ -967,7 +967,7 @@ def barrier_solve(record, models, kappa_rel, eps, max_iter, warm):
     n = models.shape[0]
     positions, normals, mu, fmin, fmax, weights, torsion, reference_point, wrench = \
         grasp_fields(record, n)
-    m = eq.contact_offsets(models)[-1]
+    m = equilibrium.contact_offsets(models)[-1]
     t = np.empty(m)
     u = np.zeros(6)
     code, V, steps, kappa = barrier_core(
@@ -992,7 +992,7 @@ def barrier_batch(positions, normals, models, mu, fmin, fmax, weights, torsion,
     codes (N,), forces (N, m), V (N,), steps (N,).
     """
     N, n = mu.shape
-    m = eq.contact_offsets(models)[-1]
+    m = equilibrium.contact_offsets(models)[-1]
     codes = np.empty(N, dtype=np.int64)
     forces = np.empty((N, m))
     values = np.empty(N)
@@ -1020,9 +1020,9 @@ def prepare(record, models):
     wr, T, residual, u_out)."""
     positions, normals, mu, fmin, fmax, weights, torsion, reference_point, wrench = \
         grasp_fields(record, models.shape[0])
-    G = eq.grasp_matrix(positions, normals, models, reference_point)
-    scale = eq.wrench_scale(eq.grasp_length(positions, reference_point))
-    rank, Gr, wr, t_p, residual, u, T = eq.reduce_equilibrium(G, wrench, scale, True)
+    G = equilibrium.grasp_matrix(positions, normals, models, reference_point)
+    scale = equilibrium.wrench_scale(equilibrium.grasp_length(positions, reference_point))
+    rank, Gr, wr, t_p, residual, u, T = equilibrium.reduce_equilibrium(G, wrench, scale, True)
     geo = contact_geometry(models, normals, mu, fmin, fmax, weights, torsion)
     return geo, np.ascontiguousarray(Gr.T), wr, T, residual, u
 

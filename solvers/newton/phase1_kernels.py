@@ -13,7 +13,6 @@ from gfobench.problems.contacts import COMPONENTS, CONSTRAINTS, FRICTIONLESS, SO
 from .kernels import (
     ARMIJO,
     BAD_START,
-    BORDERLINE,
     FEASIBLE,
     GEO_FMIN,
     GEO_MODELS,
@@ -23,6 +22,7 @@ from .kernels import (
     ITERATION_LIMIT,
     LINE_SEARCH,
     SINGULAR,
+    STATUS_BORDERLINE,
     W_BORDER,
     W_GRAD,
     W_GRAD_TRIAL,
@@ -218,7 +218,7 @@ def phase1(t, geo, GrT, wr, max_iter, gap_tol, box, bound):
     * s > 0 and γ ≤ s: FEASIBLE (t strictly inside, margin s ≥ s*/2);
     * s < 0, γ ≤ −s/2 and s + γ < −bound: INFEASIBLE (s* ≤ s + γ < −bound ≤ 0; with
       bound = 0 the last condition follows from the others);
-    * γ ≤ gap_tol: BORDERLINE (|s*| ≤ gap_tol).
+    * γ ≤ gap_tol: STATUS_BORDERLINE (|s*| ≤ gap_tol).
 
     Returns
     -------
@@ -290,7 +290,7 @@ def phase1(t, geo, GrT, wr, max_iter, gap_tol, box, bound):
         if s < 0.0 and gap <= -0.5 * s and s + gap < -bound:
             return INFEASIBLE, s, tau, steps, nu
         if gap <= gap_tol:
-            return BORDERLINE, s, tau, steps, nu
+            return STATUS_BORDERLINE, s, tau, steps, nu
         tau *= TAU_GROWTH
     return ITERATION_LIMIT, s, tau, steps, nu
 

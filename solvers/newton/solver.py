@@ -58,7 +58,7 @@ makes its minimum-force row violated everywhere: ``infeasible`` with that row's
 certificate.
 
 Stopping rule: Newton stops once λ² ≤ 2·eps·V (λ² the squared Newton decrement, so λ²/2
-estimates V − V*) and takes that last full step; eps = 1e-6, 1e-10, 1e-14 at the profiles
+estimates V − V*) and takes that last full step; eps = 1e-6, 1e-10, 1e-14 at the accuracy levels
 ``low``, ``default``, ``high``. Deep in Newton's region of quadratic convergence the last
 step squares the error: V − V* ≲ (eps)² V, far inside the targets (V within 1e-9 and
 forces within 1e-6 of the optimum at ``default``, forces within 1e-9 at ``high``, which
@@ -73,19 +73,17 @@ import numba
 import numpy as np
 
 from gfobench import __version__
-from gfobench.problems import Grasp
-from gfobench.problems import equilibrium as eq
-from gfobench.problems.check import PROFILE_TOL, Certificate
+from gfobench.problems import Grasp, equilibrium
+from gfobench.problems.check import SETTINGS_TOL, Certificate
 from gfobench.problems.cost import KAPPA_REL
 
 from .. import common
 from ..base import Backend, Result, Solver
 from ..options import Option
-from . import kernels as K
-from . import phase1_kernels as P1
+from . import kernels, phase1_kernels
 
-#: the stopping rule λ² ≤ 2·eps·V of each profile
-PROFILE_EPS = {"low": 1e-6, "default": 1e-10, "high": 1e-14}
+#: the stopping rule λ² ≤ 2·eps·V of each accuracy level
+SETTINGS_EPS = {"low": 1e-6, "default": 1e-10, "high": 1e-14}
 #: the Δk grid: ξ_j = κ · m^(−j/GRID_STEPS), j = 0 … GRID_STEPS (from κ down to κ/m)
 GRID_STEPS = 8
 #: Δk safety factor (a larger box only makes the Proposition-3 test more cautious)
@@ -94,15 +92,15 @@ SAFETY = 10.0
 BORDER_GAP = 1e-10
 #: what a failed kernel status means
 FAILURES = {
-    K.ZERO_FORCE: "a contact force is zero on the whole equilibrium set (the kink of ‖p‖)",
-    K.BAD_START: "start point not admissible",
-    K.SINGULAR: "singular Newton system",
-    K.LINE_SEARCH: "line search failed",
-    K.ITERATION_LIMIT: "iteration limit",
+    kernels.ZERO_FORCE: "a contact force is zero on the whole equilibrium set (the kink of ‖p‖)",
+    kernels.BAD_START: "start point not admissible",
+    kernels.SINGULAR: "singular Newton system",
+    kernels.LINE_SEARCH: "line search failed",
+    kernels.ITERATION_LIMIT: "iteration limit",
 }
 _NO_WARM = np.empty(0)
 #: the facts of the method's own backend: the numba kernels, held to agreement; the
-#: accuracy levels map onto :data:`PROFILE_EPS` here
+#: accuracy levels map onto :data:`SETTINGS_EPS` here
 NEWTON = Backend("numba", None, True)
 #: phase I without bounds on t (:func:`gfobench.solvers.newton.phase1_kernels.make_box`)
 _NO_BOX = (np.empty(0, dtype=np.int64), np.empty(0, dtype=np.int64), np.empty(0), np.empty(0))
@@ -149,18 +147,18 @@ class BarrierNewton(Solver):
     def _solve(self, grasp: Grasp, settings: str, warm_start: np.ndarray | None,
                time_limit: float | None) -> Result:
         start = time.perf_counter()
-        eps = PROFILE_EPS[settings]
+        eps = SETTINGS_EPS[settings]
         warm = _warm(grasp, warm_start)
-        code, t, V, steps, kappa, u = K.barrier_solve(
+        code, t, V, steps, kappa, u = kernels.barrier_solve(
             grasp.record, grasp.models, self.kappa_rel, eps, self.max_iterations, warm)
-        if code == K.OPTIMAL:
+        if code == kernels.OPTIMAL:
             return Result(self.id, grasp.name, "optimal", forces=t, objective=V,
                           iterations=steps, solve_time_s=time.perf_counter() - start,
                           info={"kappa": kappa, "reductions": 0, "proposition": 2,
                                 "warm_start": warm_start is not None})
-        if code == K.OUTSIDE_RANGE:
+        if code == kernels.OUTSIDE_RANGE:
             return self._outside_range(grasp, start, warm_start)
-        if code == K.NOT_IN_OMEGA:
+        if code == kernels.NOT_IN_OMEGA:
             return _Procedure(self, grasp, settings, time_limit, start).run(t, kappa, steps,
                                                                          warm_start)
         return Result(self.id, grasp.name, "failed", iterations=steps,
@@ -186,9 +184,9 @@ class _Procedure:
         self.solver, self.grasp, self.settings = solver, grasp, settings
         self.start = start
         self.deadline = None if time_limit is None else start + time_limit
-        self.eps = PROFILE_EPS[settings]
+        self.eps = SETTINGS_EPS[settings]
         g = grasp
-        self.geo, self.GrT, self.wr, self.T, _, _ = K.prepare(g.record, g.models)
+        self.geo, self.GrT, self.wr, self.T, _, _ = kernels.prepare(g.record, g.models)
         self.free = kernel_coordinates(self.GrT)
 
     def expired(self) -> bool:
@@ -210,10 +208,10 @@ class _Procedure:
         for reduction in range(s.max_reductions + 1):
             info |= {"kappa": kappa, "reductions": reduction}
             if reduction:
-                status, V, k, worst = K.minimize_from(t, kappa, self.eps, s.max_iterations,
+                status, V, k, worst = kernels.minimize_from(t, kappa, self.eps, s.max_iterations,
                                                       self.geo, self.GrT, self.wr)
                 steps += k
-                if status != K.CONVERGED:
+                if status != kernels.CONVERGED:
                     return self.result("failed", iterations=steps,
                                        info=info | {"reason": FAILURES[status]})
                 if worst < -kappa:
@@ -260,15 +258,15 @@ class _Procedure:
             if self.expired():
                 return {"verdict": "timeout", "steps": steps, "timed_out_in": "the Δk grid"}
             if j:
-                status, V, k, worst = K.minimize_from(t_xi, xi, self.eps, s.max_iterations,
+                status, V, k, worst = kernels.minimize_from(t_xi, xi, self.eps, s.max_iterations,
                                                       self.geo, self.GrT, self.wr)
                 steps += k
-                if status != K.CONVERGED:
+                if status != kernels.CONVERGED:
                     break
                 if worst < -xi:
                     return {"verdict": "optimal", "steps": steps, "forces": t_xi,
                             "objective": V, "xi": xi}
-            ok, dt = K.kappa_sensitivity(t_xi, xi, self.geo, self.GrT)
+            ok, dt = kernels.kappa_sensitivity(t_xi, xi, self.geo, self.GrT)
             if not ok:
                 break
             slope = np.maximum(slope, np.abs(dt[free]))
@@ -276,7 +274,7 @@ class _Procedure:
             lowest = xi
         scale = float(np.max(self.grasp.fmax))
         delta = np.maximum(s.safety * np.maximum(kappa * slope, shift), BOX_FLOOR * scale)
-        threshold = max(1e-6, 10.0 * PROFILE_TOL[self.settings]) * scale
+        threshold = max(1e-6, 10.0 * SETTINGS_TOL[self.settings]) * scale
         proved, margin, k = self.box_margin(t, y_hat, delta, threshold, self.left())
         steps += k
         if margin is None and self.expired():
@@ -311,20 +309,21 @@ class _Procedure:
         if time_limit is not None and not time_limit > 0.0:
             return False, None, 0
         free = self.free
-        box = P1.make_box(free, y_hat - delta, y_hat + delta, self.geo[K.GEO_OFFSETS])
+        box = phase1_kernels.make_box(free, y_hat - delta, y_hat + delta,
+                                      self.geo[kernels.GEO_OFFSETS])
         gap_tol = BORDER_GAP * float(np.max(self.grasp.fmax))
-        status, margin, _, steps, _ = P1.phase1(t.copy(), self.geo, self.GrT, self.wr,
+        status, margin, _, steps, _ = phase1_kernels.phase1(t.copy(), self.geo, self.GrT, self.wr,
                                                 self.solver.max_iterations, gap_tol, box,
                                                 threshold)
-        return status == K.INFEASIBLE, float(margin), steps
+        return status == kernels.INFEASIBLE, float(margin), steps
 
     def certificate(self, t: np.ndarray, kappa: float) -> Certificate | None:
         """The certificate held by the V_κ minimizer t: λ_ij = ω_ij φ'_κ(σ_ij) and
         u = −T Gr ∇V_κ(t), normalized to Σλ = 1 — attached when the lower bound it
         carries by stationarity, Σ λ_ij σ_ij(t), is positive (else None: a claim only)."""
-        lam, gradient = K.penalty_duals(t, kappa, self.geo)
+        lam, gradient = kernels.penalty_duals(t, kappa, self.geo)
         total = float(np.nansum(lam))
-        if not float(np.nansum(lam * K.sigmas(t, self.geo))) > 0.0:
+        if not float(np.nansum(lam * kernels.sigmas(t, self.geo))) > 0.0:
             return None
         return Certificate(u=-(self.T @ (self.GrT.T @ gradient)) / total, lam=lam / total)
 
@@ -376,49 +375,50 @@ class BarrierNewtonPhase1(BarrierNewton):
     def _solve(self, grasp: Grasp, settings: str, warm_start: np.ndarray | None,
                time_limit: float | None) -> Result:
         start = time.perf_counter()
-        eps = PROFILE_EPS[settings]
+        eps = SETTINGS_EPS[settings]
         warm = _warm(grasp, warm_start)
         g = grasp
-        geo, GrT, wr, T, residual, u = K.prepare(g.record, g.models)
-        if residual > eq.RANGE_TOL:
+        geo, GrT, wr, T, residual, u = kernels.prepare(g.record, g.models)
+        if residual > equilibrium.RANGE_TOL:
             return self._outside_range(grasp, start, warm_start)
         info = {"warm_start": warm_start is not None}
         t = None
         if warm.size:
             t = warm.copy()
-            K.project(t, GrT, wr, np.empty(GrT.shape[1]))
-            if not K.max_sigma(t, geo, K.make_scratch()) < 0.0:
+            kernels.project(t, GrT, wr, np.empty(GrT.shape[1]))
+            if not kernels.max_sigma(t, geo, kernels.make_scratch()) < 0.0:
                 t = None
         steps = 0
         if t is None:
-            t, zero = K.start_point(geo, GrT, wr)
+            t, zero = kernels.start_point(geo, GrT, wr)
             if zero >= 0:
                 return Result(self.id, g.name, "infeasible", iterations=0,
                               certificate=_zero_force_certificate(g, zero, t, GrT, T),
                               solve_time_s=time.perf_counter() - start,
-                              info=info | {"reason": FAILURES[K.ZERO_FORCE]})
+                              info=info | {"reason": FAILURES[kernels.ZERO_FORCE]})
             gap_tol = BORDER_GAP * float(np.max(g.fmax))
-            status, s, tau, steps, nu = P1.phase1(t, geo, GrT, wr, self.max_iterations,
+            status, s, tau, steps, nu = phase1_kernels.phase1(t, geo, GrT, wr, self.max_iterations,
                                                   gap_tol, _NO_BOX, 0.0)
-            info |= {"phase1_margin": s, "phase1_gap": P1.barrier_parameter(g.models) / tau}
-            if status == K.INFEASIBLE:
-                lam = P1.phase1_duals(t, s, tau, geo)
+            info |= {"phase1_margin": s,
+                     "phase1_gap": phase1_kernels.barrier_parameter(g.models) / tau}
+            if status == kernels.INFEASIBLE:
+                lam = phase1_kernels.phase1_duals(t, s, tau, geo)
                 total = float(np.nansum(lam))
                 certificate = Certificate(u=(T @ nu) / (tau * total), lam=lam / total)
                 return Result(self.id, g.name, "infeasible", certificate=certificate,
                               iterations=steps, solve_time_s=time.perf_counter() - start,
                               info=info)
-            if status != K.FEASIBLE:
-                reason = "borderline" if status == K.BORDERLINE else FAILURES[status]
+            if status != kernels.FEASIBLE:
+                reason = "borderline" if status == kernels.STATUS_BORDERLINE else FAILURES[status]
                 return Result(self.id, g.name, "failed", iterations=steps,
                               solve_time_s=time.perf_counter() - start,
                               info=info | {"reason": reason})
             if time_limit is not None and time.perf_counter() - start > time_limit:
                 return Result(self.id, g.name, "timeout", iterations=steps,
                               solve_time_s=time.perf_counter() - start, info=info)
-        status, V, k, worst = K.minimize_from(t, 0.0, eps, self.max_iterations, geo, GrT, wr)
+        status, V, k, worst = kernels.minimize_from(t, 0.0, eps, self.max_iterations, geo, GrT, wr)
         steps += k
-        if status != K.CONVERGED or not worst < 0.0:
+        if status != kernels.CONVERGED or not worst < 0.0:
             return Result(self.id, g.name, "failed", iterations=steps,
                           solve_time_s=time.perf_counter() - start,
                           info=info | {"reason": FAILURES.get(status, "left the interior")})
@@ -439,14 +439,14 @@ def cost_in_y(grasp: Grasp, y: np.ndarray, kappa: float | None = None):
     (V, ∂V/∂y (h,), ∂²V/∂y² (h, h), t (len(t),), A (len(t), h)).
     """
     g = grasp
-    geo, GrT, wr, _, _, _ = K.prepare(g.record, g.models)
+    geo, GrT, wr, _, _, _ = kernels.prepare(g.record, g.models)
     kappa = KAPPA_REL * float(np.min(g.fmin)) if kappa is None else float(kappa)
     r = GrT.shape[1]
     A = np.linalg.qr(GrT, mode="complete")[0][:, r:]
     t = -GrT @ wr + A @ np.asarray(y, dtype=float)
     gradient = np.zeros(len(t))
     blocks = np.zeros((g.n_contacts, 4, 4))
-    V = K.barrier_derivatives(t, kappa, geo, K.make_scratch(), gradient, blocks)
+    V = kernels.barrier_derivatives(t, kappa, geo, kernels.make_scratch(), gradient, blocks)
     H = np.zeros((len(t), len(t)))
     for i in range(g.n_contacts):
         o, d = int(g.offsets[i]), int(g.offsets[i + 1] - g.offsets[i])

@@ -33,21 +33,19 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from gfobench.problems import Grasp
-from gfobench.problems import equilibrium as eq
+from gfobench.problems import Grasp, equilibrium
 from gfobench.problems.cost import KAPPA_REL
 
 from ..frames import force_columns, force_rows
-from . import kernels as K
-from . import tracking_kernels as TK
-from .solver import PROFILE_EPS
+from . import kernels, tracking_kernels
+from .solver import SETTINGS_EPS
 
 LAWS = ("paper", "predictor")
 #: the flags of a tracked sample (:class:`Tracking`)
 SAMPLE_STATUSES = ("feasible", "lagging", "infeasible", "failed", "timeout")
 #: relative deviation of a time step from the first one that still counts as even
 SPACING_RTOL = 1e-6
-_LAW_CODES = {"paper": TK.PAPER, "predictor": TK.PREDICTOR}
+_LAW_CODES = {"paper": tracking_kernels.PAPER, "predictor": tracking_kernels.PREDICTOR}
 
 
 @dataclass(frozen=True)
@@ -162,26 +160,27 @@ def track(grasp: Grasp, times, wrenches, law: str = "predictor", gain: float = 1
     _check_in_range(grasp, wrenches)
 
     g = grasp
-    geo, GrT, wr, T, _, _ = K.prepare(g.with_wrench(wrenches[0]).record, g.models)
+    geo, GrT, wr, T, _, _ = kernels.prepare(g.with_wrench(wrenches[0]).record, g.models)
     kappa = kappa_rel * float(np.min(g.fmin))
     if start is None:
-        t, _ = K.start_point(geo, GrT, wr)
-        status, _, _, _ = K.minimize_from(t, kappa, PROFILE_EPS["default"], 200, geo, GrT, wr)
-        if status != K.CONVERGED:
+        t, _ = kernels.start_point(geo, GrT, wr)
+        status, _, _, _ = kernels.minimize_from(t, kappa, SETTINGS_EPS["default"], 200, geo, GrT,
+                                                wr)
+        if status != kernels.CONVERGED:
             raise ValueError(f"no optimum of V_κ̄ at wrenches[0] to start from ({status=})")
     else:
         t = np.array(start, dtype=float)
         if t.shape != (g.size,):
             raise ValueError(f"start must have shape ({g.size},), not {t.shape}")
-        K.project(t, GrT, wr, np.empty(GrT.shape[1]))
+        kernels.project(t, GrT, wr, np.empty(GrT.shape[1]))
 
     n_samples = len(times)
     forces = np.empty((n_samples, len(t)))
     update_time = np.empty(n_samples)
     grad_norm = np.empty(n_samples)
     zeta = np.empty(n_samples)
-    scr = K.make_scratch()
-    work = K.make_work(g.n_contacts, len(t))
+    scr = kernels.make_scratch()
+    work = kernels.make_work(g.n_contacts, len(t))
     code = _LAW_CODES[law]
     zeta_dt_max = zeta_max * dt
     clock = time.perf_counter
@@ -189,11 +188,11 @@ def track(grasp: Grasp, times, wrenches, law: str = "predictor", gain: float = 1
     for k in range(n_samples):
         current = wrenches[k]
         begin = clock()
-        zeta_dt = TK.track_update(code, t, previous, current, gain, zeta_dt_max, kappa, geo,
-                                  GrT, T, scr, work)
+        zeta_dt = tracking_kernels.track_update(code, t, previous, current, gain, zeta_dt_max,
+                                                kappa, geo, GrT, T, scr, work)
         update_time[k] = clock() - begin
         forces[k] = t
-        grad_norm[k] = TK.reduced_gradient_norm(t, kappa, geo, GrT, scr, work)
+        grad_norm[k] = tracking_kernels.reduced_gradient_norm(t, kappa, geo, GrT, scr, work)
         zeta[k] = zeta_dt / dt
         previous = current
     margin, status = sample_flags(grasp, forces, wrenches)
@@ -230,7 +229,7 @@ def _check_in_range(grasp: Grasp, wrenches: np.ndarray) -> None:
     """Refuse a wrench sample outside range(G): no equilibrium to track there."""
     G, scale = grasp.G, grasp.scale
     for w in np.unique(wrenches, axis=0):
-        residual = eq.reduce_equilibrium(G, w, scale)[4]
-        if residual > eq.RANGE_TOL:
+        residual = equilibrium.reduce_equilibrium(G, w, scale)[4]
+        if residual > equilibrium.RANGE_TOL:
             raise ValueError(f"wrench {w.tolist()} is outside range(G) (scaled residual "
                              f"{residual:.3g}): no equilibrium to track")
