@@ -26,10 +26,11 @@ def _key_error_text(error: KeyError) -> str:
 
 def _lookup(name: str) -> tuple[object, list[str]]:
     """The built-in instance, family or load-ratio member ``name``, or None and the fault."""
+    from gfobench.problems import instances as catalogue
     from gfobench.problems import load_ratio
 
     try:
-        return load_ratio.build(name), []
+        return catalogue.build(name), []
     except KeyError as error:
         return None, [f"{name}: {_key_error_text(error)}"]
     except load_ratio.LoadRatioError as error:

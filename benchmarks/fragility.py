@@ -130,7 +130,7 @@ def fragility(results: pd.DataFrame, count: int = VARIANTS, seed: int = 0,
     and time limit (each solver warmed up first, untimed), and judged by the checker;
     ``progress(done, total)`` is called after each verdict.
     """
-    from gfobench.problems.load_ratio import build
+    from gfobench.problems.instances import build
     from gfobench.solvers import get
 
     from .worker import solve_row, warm_up

@@ -51,9 +51,9 @@ KINDS = ("value", "scale", "key", "drop", "type", "structure", "bytes")
 
 def seed_documents() -> list[dict]:
     """The ``gfobench.grasp/1`` documents of :data:`SEEDS` (SI units)."""
-    from gfobench.problems import io, load_ratio
+    from gfobench.problems import instances, io
 
-    return [io.to_dict(load_ratio.build(name)) for name in SEEDS]
+    return [io.to_dict(instances.build(name)) for name in SEEDS]
 
 
 def _paths(node, prefix=()) -> list[tuple]:

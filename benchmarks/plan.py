@@ -18,7 +18,7 @@ import json
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
-from gfobench.problems import Grasp
+from gfobench.problems import Grasp, instances
 
 from . import datasets, suites
 from .datasets import USER_FAMILY, UserInstance
@@ -213,7 +213,6 @@ def instance_meta(name: str, grasp: Grasp, user: bool = False) -> dict:
 
 def _build(names: Sequence[str], faults: list[str],
            users: dict[str, UserInstance]) -> dict[str, Grasp]:
-    from gfobench.problems import load_ratio
 
     grasps = {}
     for name in names:
@@ -221,7 +220,7 @@ def _build(names: Sequence[str], faults: list[str],
             grasps[name] = users[name].grasp
             continue
         try:
-            grasps[name] = load_ratio.build(name)
+            grasps[name] = instances.build(name)
         except (KeyError, ValueError) as error:
             message = error.args[0] if error.args else str(error)
             faults.append(f"instance {name!r}: {message}")

@@ -116,13 +116,11 @@ def sphere_member(n: int) -> str:
 
 def single_solves(repeats: int) -> list[dict]:
     """One row per instance: ours, Clarabel's, Clarabel-direct's times and the ratio."""
-    from gfobench.problems import load_ratio
-
     cases = [(name, lambda name=name: instances.build(name), 2)
              for name in ("twodisk-rest", "twodisk-w1", "twodisk-w2")]
     for n in SIZES:
         name = sphere_member(n)
-        cases.append((name, lambda name=name: load_ratio.build(name), n))
+        cases.append((name, lambda name=name: instances.build(name), n))
     rows = []
     for name, build, n in cases:
         measured = side_by_side(build, repeats)
@@ -151,12 +149,12 @@ def infeasible_solves(repeats: int) -> list[dict]:
         for ratio in INFEASIBLE_RATIOS:
             name = load_ratio.member_name(base, ratio)
             for solver in solvers.values():
-                solver.solve(load_ratio.build(name))
+                solver.solve(instances.build(name))
             times = {i: [] for i in solvers}
             verdicts = {i: set() for i in solvers}
             for _ in range(repeats):
                 for i, solver in solvers.items():
-                    grasp = load_ratio.build(name)
+                    grasp = instances.build(name)
                     start = time.perf_counter()
                     result = solver.solve(grasp)
                     elapsed = time.perf_counter() - start

@@ -54,7 +54,7 @@ class _WorkerState:
     def grasp(self, unit: Unit) -> Grasp:
         """The unit's instance, built here once from its name or, for a user instance,
         from its document (its hash checked against the plan's)."""
-        from gfobench.problems.load_ratio import build
+        from gfobench.problems.instances import build
 
         from .datasets import rebuild
 
@@ -79,7 +79,7 @@ def warm_up(solver, settings: str, time_limit: float | None = None) -> None:
     """Solve :data:`WARMUP_INSTANCES` (those ``solver`` supports) once, untimed, and judge
     them with the checker, so that imports, caches and every JIT path of the solver and
     of the checker are warm before anything is timed."""
-    from gfobench.problems.load_ratio import build
+    from gfobench.problems.instances import build
 
     for grasp in filter(solver.supports, map(build, WARMUP_INSTANCES)):
         solve_row(grasp, solver.solve(grasp, settings, time_limit=time_limit), settings, 0,

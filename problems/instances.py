@@ -2,8 +2,10 @@
 load profiles (docs/model.md, "Built-in instances").
 
 Every length is written in metres (the sources give centimetres: 13 cm is ``0.13``).
-Use :func:`build` for any instance name: a built-in (:func:`builtin_names`) or a family
-member such as ``sphere-n16-s3`` (:mod:`gfobench.problems.families`).
+:func:`build` is the one resolver of instance names: it turns any name into its grasp — a
+built-in (:func:`builtin_names`), a published instance (:func:`published_names`), a family
+member such as ``sphere-n16-s3`` (:mod:`gfobench.problems.families`) or a load-ratio member
+such as ``fivefinger-lr0.9`` (:mod:`gfobench.problems.load_ratio`).
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from . import families as random_families
+from . import load_ratio
 from .contacts import FRICTIONLESS, SOFT
 from .grasp import Contact, Grasp, Hand
 
@@ -273,7 +276,26 @@ def family_members(family: str, count: int, sizes: tuple[int, ...] = (4, 8, 16, 
 
 
 def build(name: str) -> Grasp:
-    """The grasp called ``name``: a built-in or a family member (``sphere-n16-s3``).
+    """The grasp called ``name``, for every kind of instance name: a built-in, a published
+    instance, a family member (``sphere-n16-s3``) or a load-ratio member
+    (``fivefinger-lr0.9``, :func:`gfobench.problems.load_ratio.member`).
+
+    Raises
+    ------
+    UnknownInstance (a KeyError)
+        For any other name, with the built-ins and the families' naming schemes.
+    gfobench.problems.load_ratio.LoadRatioError (a ValueError)
+        For a load-ratio name whose ratio or base cannot make a member (the message says
+        why).
+    """
+    if load_ratio.is_member_name(name):
+        return load_ratio.member(name).grasp
+    return build_base(name)
+
+
+def build_base(name: str) -> Grasp:
+    """The grasp called ``name`` when it is not a load-ratio member: a built-in, a
+    published instance or a family member (the names that may base a load-ratio family).
 
     Raises
     ------

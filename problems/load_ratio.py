@@ -10,7 +10,7 @@ convex and holds 0 strictly inside, so r < 1 is feasible and r > 1 infeasible: t
 are ``feasible`` / ``infeasible`` by construction, no solver is asked.
 
 Names are rebuildable from the name alone: ``<base>-lr<ratio>`` (``sphere-n8-s1-lr0.9``,
-``fivefinger-lr1.1``), base any name :func:`gfobench.problems.instances.build` accepts, ratio
+``fivefinger-lr1.1``), base any name :func:`gfobench.problems.instances.build_base` accepts, ratio
 a plain decimal in canonical form (``0.5``, ``2``, not ``0.50`` or ``2.0``). Ratios within
 :data:`BOUNDARY_GAP` of 1 are refused: their label would rest on λ_max's last digits.
 
@@ -44,9 +44,11 @@ from functools import cache
 import numpy as np
 import scipy.sparse as sp
 
-from gfobench.problems import Grasp, equilibrium, instances
-from gfobench.problems.conic import ConicData, conic_constraints
 from gfobench.solvers import backend_settings
+
+from . import equilibrium, instances
+from .conic import ConicData, conic_constraints
+from .grasp import Grasp
 
 #: the ratios of a family when none are given (docs/model.md: timing and scaling use 0.5)
 RATIOS = (0.5, 0.9, 1.1, 2.0)
@@ -204,7 +206,7 @@ def max_load(grasp: Grasp, direction: np.ndarray) -> float:
 @cache
 def _base(base: str) -> tuple[Grasp, np.ndarray, float]:
     """The base grasp, its direction and λ_max (one pair of SOCPs per base and process)."""
-    grasp = instances.build(base)
+    grasp = instances.build_base(base)
     margin = rest_margin(grasp)
     if not margin > REST_MARGIN:
         raise LoadRatioError(
@@ -240,10 +242,3 @@ def family(base_name: str, ratios=RATIOS) -> list[LoadRatioMember]:
     """The members of ``base_name``'s family at ``ratios``, in the order given."""
     return [member(member_name(base_name, r)) for r in ratios]
 
-
-def build(name: str) -> Grasp:
-    """Every instance name: load-ratio members here, the rest by
-    :func:`gfobench.problems.instances.build`."""
-    if is_member_name(name):
-        return member(name).grasp
-    return instances.build(name)

@@ -13,7 +13,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from gfobench.problems import instances, load_ratio
+from gfobench.problems import instances
 from gfobench.problems.instances import load_profile
 from gfobench.solvers import get
 from gfobench.solvers.base import Result
@@ -60,7 +60,7 @@ def test_a_batch_of_loads_solves_as_single_grasps():
 
 
 def test_result_to_dict_round_trips_with_labelled_forces():
-    grasp = load_ratio.build("twodisk-rest-lr2")
+    grasp = instances.build("twodisk-rest-lr2")
     for name, g in (("margin:clarabel", grasp), ("barrier:newton", MIXED)):
         result = get(name).solve(g)
         data = result.to_dict(g)

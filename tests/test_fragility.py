@@ -14,7 +14,7 @@ from test_runner import invoke
 
 from gfobench.benchmarks import fragility, store
 from gfobench.benchmarks.worker import solve_row
-from gfobench.problems.load_ratio import build
+from gfobench.problems.instances import build
 from gfobench.solvers import get
 
 BASELINE = Path(__file__).resolve().parents[1] / "results" / "baseline"

@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 from gfobench.problems import io
+from gfobench.problems.instances import build
 from gfobench.problems.io import from_dict, to_dict, validate
-from gfobench.problems.load_ratio import build
 
 #: the documented size limit [bytes] (16 MiB)
 LIMIT = 16 * 2**20

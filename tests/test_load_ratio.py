@@ -54,13 +54,22 @@ def test_names_round_trip_and_are_canonical():
         load_ratio.member_name("fivefinger", 1.00001)
 
 
-def test_build_accepts_every_instance_name():
-    assert load_ratio.build("twodisk-w1") == instances.build("twodisk-w1")
-    assert load_ratio.build("sphere-n16-s3") == instances.build("sphere-n16-s3")
-    grasp = load_ratio.build("sphere-n8-s1-lr0.9")
+def test_the_one_resolver_builds_every_kind_of_instance_name():
+    """instances.build: built-ins, published instances and family members as build_base
+    makes them, load-ratio members as load_ratio.member makes them."""
+    for name in ("twodisk-w1", "twojaw-mu0.2-sf2", "sphere-n16-s3", "box-soft-n4-s1"):
+        assert instances.build(name) == instances.build_base(name)
+        assert instances.build(name).name == name
+    grasp = instances.build("sphere-n8-s1-lr0.9")
     assert grasp.name == "sphere-n8-s1-lr0.9"
+    assert grasp == load_ratio.member("sphere-n8-s1-lr0.9").grasp
+    assert grasp != instances.build_base("sphere-n8-s1")  # the member carries its load
     with pytest.raises(KeyError, match="unknown instance 'nosuch'"):
-        load_ratio.build("nosuch-lr0.5")
+        instances.build("nosuch-lr0.5")
+    with pytest.raises(KeyError, match="unknown instance 'fivefinger-lr0.5'"):
+        instances.build("fivefinger-lr0.5-lr0.9")  # a member does not base a family
+    with pytest.raises(load_ratio.LoadRatioError, match="canonical"):
+        instances.build("fivefinger-lr0.90")
 
 
 def test_unsuitable_bases_are_refused_with_the_reason():

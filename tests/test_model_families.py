@@ -56,7 +56,7 @@ def test_hard_members_keep_their_names_and_content():
 
 
 def _margin(name: str) -> float:
-    result = get("margin:clarabel").solve(load_ratio.build(name))
+    result = get("margin:clarabel").solve(instances.build(name))
     assert result.status in ("optimal", "infeasible")
     return result.objective if result.status == "optimal" else -np.inf
 
@@ -89,7 +89,7 @@ def test_the_default_suite_holds_every_contact_model_in_agreement_and_feasibilit
     for section in ("agreement", "feasibility"):
         names = [n for s in default.sections if s.name == section
                  for n in suites.instance_names(s)]
-        models = set().union(*(load_ratio.build(n).model_names for n in names))
+        models = set().union(*(instances.build(n).model_names for n in names))
         assert models == {"hard", "soft", "frictionless"}, section
         assert any("-soft" in n for n in names) and any("-mixed" in n for n in names)
 
@@ -106,5 +106,5 @@ def test_instances_lists_and_exports_the_variants(tmp_path):
         out = tmp_path / f"{name}.json"
         exported = runner.invoke(app, ["instances", "export", name, "-o", str(out)])
         assert exported.exit_code == 0, exported.output
-        assert load(out).content_hash == load_ratio.build(name).content_hash
+        assert load(out).content_hash == instances.build(name).content_hash
         assert json.loads(out.read_text())["name"] == name

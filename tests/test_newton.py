@@ -18,7 +18,7 @@ import pytest
 from hypothesis import assume, event, given, settings
 from hypothesis import strategies as st
 
-from gfobench.problems import Contact, Grasp, instances, load_ratio
+from gfobench.problems import Contact, Grasp, instances
 from gfobench.problems.check import check
 from gfobench.problems.cost import phi_at
 from gfobench.problems.grasp import RECORD_FIELDS
@@ -186,7 +186,7 @@ def test_the_free_components_of_t_are_coordinates_of_ker_g(models, seed):
 def test_infeasible_scaling_members_are_proved_by_the_box_test(ratio):
     """Just past and far past the largest load (n = 16): Proposition 3's box, solved by
     phase I with the box's bounds, proves the margin negative at the first κ."""
-    grasp = load_ratio.build(f"sphere-n16-s0-lr{ratio:g}")
+    grasp = instances.build(f"sphere-n16-s0-lr{ratio:g}")
     assert oracle.margin(grasp) < 0.0
     result = get("barrier:newton").solve(grasp)
     assert result.status == "infeasible", result.info
@@ -394,7 +394,7 @@ def test_the_null_space_step_is_the_schur_step(grasp, kappa_rel):
 
 def test_large_grasps_keep_the_schur_step():
     """dim ker G > rank G (m > 12): no null-space basis is formed."""
-    grasp = load_ratio.build("sphere-n8-s0-lr0.5")
+    grasp = instances.build("sphere-n8-s0-lr0.5")
     work = kernels.make_work(grasp.n_contacts, grasp.size)
     GrT = np.ascontiguousarray(grasp.equilibrium.Gr.T)
     assert kernels.null_basis(GrT, work[kernels.W_BASIS]) == -1

@@ -14,7 +14,7 @@ from hypothesis import strategies as st
 from typer.testing import CliRunner
 
 from gfobench.benchmarks.cli import app
-from gfobench.problems import Grasp, instances, load_ratio
+from gfobench.problems import Grasp, instances
 from gfobench.problems.check import check
 from gfobench.problems.conic import conic_constraints
 from gfobench.problems.evaluate import barrier_cost
@@ -118,7 +118,7 @@ def test_lmi_logdet_is_another_cost_than_v0():
                                     and i.split(":")[0] not in ("lmi-logdet",
                                                                 "pyramid-normal")])
 def test_infeasible_load_is_certified(solver):
-    grasp = load_ratio.build("fivefinger-lr2")
+    grasp = instances.build("fivefinger-lr2")
     result = get(solver).solve(grasp)
     assert result.status == "infeasible"
     assert check(grasp, None, result.certificate).certificate_verified
@@ -157,7 +157,7 @@ def test_pyramid_normal_bounds_total_normal_from_above(name):
     assert lp.status == "optimal" and check(grasp, lp.forces).passed  # inner: exact-feasible
     # the inscribed 8-facet pyramid holds the cone of friction μ cos(π/8)
     assert exact * (1 - 1e-6) <= lp.objective <= exact / np.cos(np.pi / 8) * (1 + 1e-6)
-    infeasible = get("pyramid-normal:highs").solve(load_ratio.build("fivefinger-lr2"))
+    infeasible = get("pyramid-normal:highs").solve(instances.build("fivefinger-lr2"))
     assert infeasible.status == "infeasible" and infeasible.certificate is None
 
 

@@ -20,7 +20,7 @@ from gfobench.problems.check import (
     margin_upper_bound,
 )
 from gfobench.problems.evaluate import barrier_cost
-from gfobench.problems.load_ratio import build
+from gfobench.problems.instances import build
 from gfobench.solvers import get
 
 GRIPS = sorted((Path(__file__).parent / "data" / "grips").glob("*.json"))

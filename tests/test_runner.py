@@ -26,6 +26,7 @@ from typer.testing import CliRunner
 from gfobench.benchmarks import plan as planning
 from gfobench.benchmarks import runner, store, suites, worker
 from gfobench.benchmarks.cli import app
+from gfobench.problems import instances
 
 TESTS = Path(__file__).resolve().parent
 GFOBENCH = Path(sys.executable).parent / "gfobench"
@@ -231,9 +232,8 @@ def test_suites_are_well_formed():
 
 
 def test_tracking_series_columns():
-    from gfobench.problems import load_ratio
 
-    grasp = load_ratio.build("twodisk-rest")
+    grasp = instances.build("twodisk-rest")
     unit = planning.Unit("tracking|w1|0.05|paper", "tracking", "twodisk-rest", profile="w1",
                          dt=0.05, law="paper", meta={"instance": "twodisk-rest"})
     times = np.array([0.0, 0.05])
@@ -266,7 +266,6 @@ def test_cold_solves_build_their_model_and_warm_ones_reuse_it(solver_id, monkeyp
     """Every cold solve of a unit runs on a fresh solver instance (its setup builds the
     model, whatever ran before in the worker); the warm ones re-solve the first cold
     solve's model. The unit runs in this process, its messages collected."""
-    from gfobench.problems import load_ratio
     from gfobench.solvers.base import Solver
 
     built = []
@@ -282,7 +281,7 @@ def test_cold_solves_build_their_model_and_warm_ones_reuse_it(solver_id, monkeyp
     sent = []
     conn = SimpleNamespace(send=sent.append)
     for name in ("twodisk-rest", "twodisk-w1"):  # one structure: a shared cache would hit
-        grasp = load_ratio.build(name)
+        grasp = instances.build(name)
         unit = planning.Unit(planning.solve_key(name, solver_id, "default"), "solve", name,
                              solver=solver_id, settings="default", repeats=2, warm=True,
                              time_limit=60.0, meta=planning.instance_meta(name, grasp))
@@ -299,9 +298,8 @@ def test_cold_solves_build_their_model_and_warm_ones_reuse_it(solver_id, monkeyp
 
 
 def test_a_tracking_unit_runs_in_a_worker(tmp_path):
-    from gfobench.problems import load_ratio
 
-    grasp = load_ratio.build(planning.TRACKING_INSTANCE)
+    grasp = instances.build(planning.TRACKING_INSTANCE)
     unit = planning.Unit(planning.tracking_key("w1", 0.05, "predictor"), "tracking",
                          planning.TRACKING_INSTANCE, profile="w1", dt=0.05, law="predictor",
                          time_limit=120.0,
