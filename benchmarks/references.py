@@ -38,7 +38,6 @@ from __future__ import annotations
 import json
 
 import numpy as np
-import scipy.sparse as sp
 
 from gfobench.problems import Grasp
 from gfobench.problems.check import (
@@ -110,20 +109,12 @@ def polish(grasp: Grasp, forces: np.ndarray, iterations: int = 30) -> np.ndarray
 def _margin_clarabel(grasp: Grasp, tol: float):
     """(forces, multipliers) of the margin SOCP by Clarabel with every tolerance the
     accuracy levels set at ``tol``, or (None, None) unless it reports ``Solved``."""
-    import clarabel
-
     from gfobench.problems.conic import certificate_from_duals, conic_constraints
-    from gfobench.solvers import backend_settings
+    from gfobench.solvers.clarabel_api import clarabel_settings, maximize_last
 
     data = conic_constraints(grasp, margin="shared")
-    q = np.zeros(data.n_var)
-    q[data.n_t] = -1.0
-    settings = clarabel.DefaultSettings()
-    settings.verbose = False
-    for option in backend_settings.tolerances("clarabel", SETTINGS):
-        setattr(settings, option, tol)
-    solution = clarabel.DefaultSolver(sp.csc_matrix((data.n_var, data.n_var)), q, data.A,
-                                      data.b, data.clarabel_cones(), settings).solve()
+    solution = maximize_last(data.A, data.b, data.clarabel_cones(),
+                             clarabel_settings(tol=tol)).solve()
     if str(solution.status) != "Solved":
         return None, None
     return (np.asarray(solution.x)[: data.n_t],

@@ -260,19 +260,15 @@ def closure_margin(grasp: Grasp) -> tuple[str, float | None]:
     unless the status is ``Solved``."""
     import clarabel
 
+    from gfobench.solvers.clarabel_api import clarabel_settings, maximize_last
+
     data = conic_constraints(grasp, margin="shared", limits=False, wrench=np.zeros(6))
     normal_force = np.zeros(data.n_var)
     normal_force[: data.n_t] = normal_force_weights(grasp)
     A = sp.vstack([data.A, sp.csr_matrix(normal_force)], format="csc")
     b = np.append(data.b, 1.0)
-    q = np.zeros(data.n_var)
-    q[data.n_t] = -1.0
-    settings = clarabel.DefaultSettings()
-    settings.verbose = False
     cones = data.clarabel_cones() + [clarabel.NonnegativeConeT(1)]
-    solution = clarabel.DefaultSolver(
-        sp.csc_matrix((data.n_var, data.n_var)), q, A, b, cones, settings
-    ).solve()
+    solution = maximize_last(A, b, cones, clarabel_settings()).solve()
     status = str(solution.status)
     margin = float(solution.x[data.n_t]) if len(solution.x) > data.n_t else math.nan
     if solution.status != clarabel.SolverStatus.Solved or not math.isfinite(margin):

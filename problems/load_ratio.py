@@ -44,8 +44,6 @@ from functools import cache
 import numpy as np
 import scipy.sparse as sp
 
-from gfobench.solvers import backend_settings
-
 from . import equilibrium, instances
 from .conic import ConicData, conic_constraints
 from .grasp import Grasp
@@ -167,18 +165,11 @@ def _solve_max(grasp: Grasp, data: ConicData, column: sp.csc_matrix | None) -> f
     AlmostSolved."""
     import clarabel
 
+    from gfobench.solvers.clarabel_api import clarabel_settings, maximize_last
+
     A = data.A if column is None else sp.hstack([data.A, column], format="csc")
-    n_var = A.shape[1]
-    q = np.zeros(n_var)
-    q[-1] = -1.0
     for tol in (SOLVE_TOL, FALLBACK_TOL):
-        settings = clarabel.DefaultSettings()
-        settings.verbose = False
-        for option in backend_settings.tolerances("clarabel", "high"):
-            setattr(settings, option, tol)
-        result = clarabel.DefaultSolver(
-            sp.csc_matrix((n_var, n_var)), q, A, data.b, data.clarabel_cones(), settings
-        ).solve()
+        result = maximize_last(A, data.b, data.clarabel_cones(), clarabel_settings(tol=tol)).solve()
         if result.status != clarabel.SolverStatus.AlmostSolved:
             break
     if result.status != clarabel.SolverStatus.Solved:

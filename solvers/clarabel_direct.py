@@ -35,6 +35,7 @@ from gfobench.problems.conic import ConicData, certificate_from_duals, conic_con
 from . import backend_settings, common
 from .backends import CLARABEL
 from .base import Result, Solver
+from .clarabel_api import clarabel_settings, margin_objective
 
 #: Clarabel status → outcome (anything else, e.g. AlmostSolved, is ``failed``)
 OUTCOME = {"Solved": "solved", "PrimalInfeasible": "infeasible", "MaxTime": "timeout"}
@@ -57,21 +58,6 @@ class ClarabelModel:
     b: np.ndarray
     settings: clarabel.DefaultSettings
     objective_scale: float
-
-
-def clarabel_settings(profile: str, time_limit: float | None,
-                      native: dict | None = None) -> clarabel.DefaultSettings:
-    """Clarabel's settings at ``profile``: its tolerances, no presolve (data updates
-    need it off), quiet, the time limit [s] (infinite for None) and the ``native``
-    settings a caller gave (by Clarabel's names)."""
-    settings = clarabel.DefaultSettings()
-    settings.verbose = False
-    settings.presolve_enable = False
-    options = backend_settings.tolerances("clarabel", profile) | (native or {})
-    for name, value in options.items():
-        setattr(settings, name, value)
-    settings.time_limit = float("inf") if time_limit is None else float(time_limit)
-    return settings
 
 
 class _ClarabelSolver(Solver):
@@ -103,7 +89,8 @@ class _ClarabelSolver(Solver):
         built = model is None
         if built:
             P, q, A, b, cones, data, objective_scale = self._problem(grasp)
-            options = clarabel_settings(settings, time_limit, self.native_options())
+            options = clarabel_settings(settings, time_limit=time_limit, presolve=False,
+                                        native=self.native_options())
             options.tol_feas = self.tol_feas.get(settings, options.tol_feas)
             model = self._models.put(key, ClarabelModel(
                 clarabel.DefaultSolver(P, q, A, b, cones, options), data, b, options,
@@ -152,9 +139,7 @@ class ClarabelMargin(_ClarabelSolver):
 
     def _problem(self, grasp: Grasp):
         data = conic_constraints(grasp, margin="shared")
-        q = np.zeros(data.n_var)
-        q[data.n_t] = -1.0
-        P = sp.csc_matrix((data.n_var, data.n_var))
+        P, q = margin_objective(data.n_var)
         return P, q, data.A, data.b.copy(), data.clarabel_cones(), data, -1.0
 
 

@@ -194,25 +194,15 @@ def clarabel_margin(
     ``native``: Clarabel settings by its own names)."""
     import clarabel
 
+    from .clarabel_api import clarabel_settings, maximize_last
+
     start = time.perf_counter()
     wr = grasp.equilibrium.wr
     rank = wr.size
     A = margin_matrix(grasp, rows)
-    n_var = A.shape[1]
-    q = np.zeros(n_var)
-    q[-1] = -1.0
     cones = ([clarabel.ZeroConeT(rank)] if rank else []) + [clarabel.NonnegativeConeT(rows.n_rows)]
-    options = clarabel.DefaultSettings()
-    options.verbose = False
-    for name, value in {
-        **backend_settings.tolerances("clarabel", settings),
-        **backend_settings.time_limit_options("clarabel", time_limit),
-        **(native or {}),
-    }.items():
-        setattr(options, name, value)
-    solver = clarabel.DefaultSolver(
-        sp.csc_matrix((n_var, n_var)), q, A, np.concatenate([-wr, -rows.g]), cones, options
-    )
+    options = clarabel_settings(settings, time_limit=time_limit, native=native)
+    solver = maximize_last(A, np.concatenate([-wr, -rows.g]), cones, options)
     setup = time.perf_counter() - start
     result = solver.solve()
     solution = LPSolution(
