@@ -40,6 +40,7 @@ REGISTRY: dict[str, tuple[str, str, dict]] = {
     "margin:scs": ("cvxpy_socp", "CvxpyMargin", {"backend": "scs"}),
     "barrier:clarabel-direct": ("clarabel_direct", "ClarabelBarrier", {}),
     "margin:clarabel-direct": ("clarabel_direct", "ClarabelMargin", {}),
+    "margin:scs-direct": ("scs_direct", "ScsMargin", {}),
     "barrier:ipopt": ("ipopt", "IpoptBarrier", {}),
     "margin:ipopt": ("ipopt", "IpoptMargin", {}),
     "pyramid-lp:highs": ("pyramid_lp", "PyramidLP", {"backend": "highs"}),

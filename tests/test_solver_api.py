@@ -49,6 +49,9 @@ class ClarabelMarginRaw(ClarabelMargin):
         return {"equilibrate_enable": False, **super().native_options()}
 '''
 PLUGIN_ID = "margin:clarabel-raw"
+#: the second solver module in the repository added the same way (one module, one registry
+#: line): SCS's own API on the margin problem
+IN_REPO_ID = "margin:scs-direct"
 GRID = "pyramid-lp:highs[facets=[4,8,16]]"
 #: a feasible and an infeasible load-ratio member (labels by construction: no truth unit)
 INSTANCES = "fivefinger-lr0.5,fivefinger-lr2"
@@ -231,7 +234,7 @@ def plugin_run(tmp_path_factory):
     out = root / "run"
     done = subprocess.run(
         [str(GFOBENCH), "run", "--suite", "smoke", "--instances", INSTANCES, "--solvers",
-         f"{PLUGIN_ID},margin:clarabel-direct,{GRID}", "--out", str(out)],
+         f"{PLUGIN_ID},{IN_REPO_ID},margin:clarabel-direct,{GRID}", "--out", str(out)],
         env=env, capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stderr
     return root, env, out
@@ -248,7 +251,7 @@ def test_a_grid_gives_one_solver_column_per_combination_with_its_options(plugin_
         assert row.formulation == "pyramid-lp"
     assert set(grid.groupby("solver")["instance"].nunique()) == {2}
     assert set(df.loc[df["solver"] == "margin:clarabel-direct", "options"]) == {"{}"}
-    assert set(df["solver"]) == {*columns, PLUGIN_ID, "margin:clarabel-direct"}
+    assert set(df["solver"]) == {*columns, PLUGIN_ID, IN_REPO_ID, "margin:clarabel-direct"}
 
 
 def test_a_plugin_solver_runs_through_solve_run_report_and_check(plugin_run, tmp_path):
@@ -257,24 +260,29 @@ def test_a_plugin_solver_runs_through_solve_run_report_and_check(plugin_run, tmp
 
     io.save(instances.build("twodisk-rest"), tmp_path / "twodisk.json")
     solved = subprocess.run([str(GFOBENCH), "solve", str(tmp_path / "twodisk.json"),
-                             "--solver", PLUGIN_ID, "--json"],
+                             "--solver", f"{PLUGIN_ID},{IN_REPO_ID}", "--json"],
                             env=env, capture_output=True, text=True, timeout=300)
     assert solved.returncode == 0, solved.stderr
-    (record,) = [json.loads(line) for line in solved.stdout.splitlines()]
-    assert record["solver"] == PLUGIN_ID and record["check_passed"] is True
-    assert record["info"]["backend_options"]["equilibrate_enable"] is False
+    plugin, in_repo = [json.loads(line) for line in solved.stdout.splitlines()]
+    assert plugin["solver"] == PLUGIN_ID and plugin["check_passed"] is True
+    assert plugin["info"]["backend_options"]["equilibrate_enable"] is False
+    assert in_repo["solver"] == IN_REPO_ID and in_repo["check_passed"] is True
+    assert in_repo["objective"] == pytest.approx(plugin["objective"], rel=1e-5)
 
     df = store.load_run(out).results.set_index(["solver", "instance"])
     assert df.loc[(PLUGIN_ID, "fivefinger-lr0.5"), "status"] == "optimal"
     assert df.loc[(PLUGIN_ID, "fivefinger-lr2"), "status"] == "infeasible"
     assert df.loc[(PLUGIN_ID, "fivefinger-lr0.5"), "objective"] == pytest.approx(
         df.loc[("margin:clarabel-direct", "fivefinger-lr0.5"), "objective"], abs=1e-6)
+    assert df.loc[(IN_REPO_ID, "fivefinger-lr0.5"), "status"] == "optimal"
+    assert df.loc[(IN_REPO_ID, "fivefinger-lr2"), "status"] == "infeasible"
+    assert bool(df.loc[(IN_REPO_ID, "fivefinger-lr2"), "certificate_verified"])
 
     report = subprocess.run([str(GFOBENCH), "report", str(out)], env=env,
                             capture_output=True, text=True, timeout=300)
     assert report.returncode == 0, report.stderr
     page = (out / "report" / "index.html").read_text(encoding="utf-8")
-    assert PLUGIN_ID in page and "pyramid-lp:highs[facets=16]" in page
+    assert PLUGIN_ID in page and IN_REPO_ID in page and "pyramid-lp:highs[facets=16]" in page
 
     baseline = tmp_path / "baseline"
     baseline.mkdir()
