@@ -23,7 +23,7 @@ import numpy as np
 
 from gfobench.problems import Grasp
 
-from . import suites as S
+from . import suites
 from .plan import TRUTH_SETTINGS, Unit
 from .rows import ResultRow
 
@@ -54,8 +54,9 @@ class _WorkerState:
     def grasp(self, unit: Unit) -> Grasp:
         """The unit's instance, built here once from its name or, for a user instance,
         from its document (its hash checked against the plan's)."""
+        from gfobench.problems.instances import build
+
         from .datasets import rebuild
-        from .load_ratio import build
 
         name = unit.instance
         if name not in self.grasps:
@@ -78,7 +79,7 @@ def warm_up(solver, settings: str, time_limit: float | None = None) -> None:
     """Solve :data:`WARMUP_INSTANCES` (those ``solver`` supports) once, untimed, and judge
     them with the checker, so that imports, caches and every JIT path of the solver and
     of the checker are warm before anything is timed."""
-    from .load_ratio import build
+    from gfobench.problems.instances import build
 
     for grasp in filter(solver.supports, map(build, WARMUP_INSTANCES)):
         solve_row(grasp, solver.solve(grasp, settings, time_limit=time_limit), settings, 0,
@@ -186,9 +187,9 @@ def _run_tracking(unit: Unit, conn: Connection, state: _WorkerState) -> None:
     grasp = state.grasp(unit)
     if "tracking" not in state.warmed:
         conn.send(("begin", "warm-up of tracking", WARMUP_LIMIT_S))
-        for profile in S.PROFILES:  # onsets and releases: every path of both laws
-            times, wrenches = load_profile(profile, S.PAPER_DT)
-            for law in S.LAWS:
+        for profile in suites.LOAD_PROFILES:  # onsets and releases: every path of both laws
+            times, wrenches = load_profile(profile, suites.PAPER_DT)
+            for law in suites.LAWS:
                 track(grasp, times, wrenches, law=law)
         solve_batch([grasp.with_wrench(w) for w in wrenches], TRUTH_SETTINGS)
         state.warmed.add("tracking")
@@ -208,8 +209,7 @@ def worker_main() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the supervisor's to handle
     conn = Connection(fd)
     import gfobench.solvers  # noqa: F401  (imports before "ready": untimed)
-
-    from . import load_ratio  # noqa: F401
+    from gfobench.problems import load_ratio  # noqa: F401
 
     conn.send(("ready", os.getpid()))
     state = _WorkerState()

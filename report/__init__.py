@@ -16,7 +16,7 @@ from .content import (
     Paragraph,
     Plot,
     Report,
-    Section,
+    ReportSection,
     Table,
     Trace,
 )
@@ -30,7 +30,7 @@ __all__ = [
     "Paragraph",
     "Plot",
     "Report",
-    "Section",
+    "ReportSection",
     "Table",
     "Trace",
     "write_report",

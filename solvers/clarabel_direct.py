@@ -11,7 +11,7 @@ Clarabel solves ``min ½xᵀPx + qᵀx  s.t.  A x + z = b,  z ∈ K`` (here P = 
   ``(τ, z, 1) ∈ K_pow(1/3)`` (τ^(1/3) z^(2/3) ≥ 1), and the same dimensionless cost
   as ``barrier:clarabel``, Σ ω_ij/2 · τ_ij = f²·V_0 (the objective reported is V_0).
 
-Each solver instance keeps one Clarabel solver per grasp structure and profile
+Each solver instance keeps one Clarabel solver per grasp structure and accuracy level
 (presolve off, so that Clarabel allows data updates): a new wrench on the same structure
 only updates b's equality rows (−wr) and the time limit, skipping the setup (KKT
 structure, symbolic factorization). Clarabel has no warm start; ``warm_start`` is
@@ -32,9 +32,10 @@ import scipy.sparse as sp
 from gfobench.problems import Grasp
 from gfobench.problems.conic import ConicData, certificate_from_duals, conic_constraints
 
-from . import common, profiles
+from . import backend_settings, common
 from .backends import CLARABEL
 from .base import Result, Solver
+from .clarabel_api import clarabel_settings, margin_objective
 
 #: Clarabel status → outcome (anything else, e.g. AlmostSolved, is ``failed``)
 OUTCOME = {"Solved": "solved", "PrimalInfeasible": "infeasible", "MaxTime": "timeout"}
@@ -42,7 +43,7 @@ OUTCOME = {"Solved": "solved", "PrimalInfeasible": "infeasible", "MaxTime": "tim
 
 @dataclass
 class ClarabelModel:
-    """One Clarabel solver for one grasp structure and profile.
+    """One Clarabel solver for one grasp structure and accuracy level.
 
     Attributes
     ----------
@@ -57,20 +58,6 @@ class ClarabelModel:
     b: np.ndarray
     settings: clarabel.DefaultSettings
     objective_scale: float
-
-
-def clarabel_settings(profile: str, time_limit: float | None,
-                      native: dict | None = None) -> clarabel.DefaultSettings:
-    """Clarabel's settings at ``profile``: its tolerances, no presolve (data updates
-    need it off), quiet, the time limit [s] (infinite for None) and the ``native``
-    settings a caller gave (by Clarabel's names)."""
-    settings = clarabel.DefaultSettings()
-    settings.verbose = False
-    settings.presolve_enable = False
-    for name, value in {**profiles.tolerances("clarabel", profile), **(native or {})}.items():
-        setattr(settings, name, value)
-    settings.time_limit = float("inf") if time_limit is None else float(time_limit)
-    return settings
 
 
 class _ClarabelSolver(Solver):
@@ -102,7 +89,8 @@ class _ClarabelSolver(Solver):
         built = model is None
         if built:
             P, q, A, b, cones, data, objective_scale = self._problem(grasp)
-            options = clarabel_settings(settings, time_limit, self.native_options())
+            options = clarabel_settings(settings, time_limit=time_limit, presolve=False,
+                                        native=self.native_options())
             options.tol_feas = self.tol_feas.get(settings, options.tol_feas)
             model = self._models.put(key, ClarabelModel(
                 clarabel.DefaultSolver(P, q, A, b, cones, options), data, b, options,
@@ -115,7 +103,7 @@ class _ClarabelSolver(Solver):
         setup = time.perf_counter() - start
         solution = model.solver.solve()
         iterations, solve_time = int(solution.iterations), float(solution.solve_time)
-        level = profiles.tolerances("clarabel", settings)["tol_feas"]
+        level = backend_settings.tolerances("clarabel", settings)["tol_feas"]
         if str(solution.status) == "AlmostSolved" and model.settings.tol_feas < level:
             # the stricter feasibility could not be reached: the answer at the level's own
             # (judged by the checker and the reference like any other)
@@ -132,7 +120,7 @@ class _ClarabelSolver(Solver):
             "iterations": iterations,
             "setup_time_s": setup,
             "solve_time_s": solve_time,
-            "info": {"raw_status": raw, "backend_options": profiles.tolerances(
+            "info": {"raw_status": raw, "backend_options": backend_settings.tolerances(
                 "clarabel", settings) | {"tol_feas": model.settings.tol_feas}
                 | self.native_options(), "model_built": built},
         }
@@ -151,9 +139,7 @@ class ClarabelMargin(_ClarabelSolver):
 
     def _problem(self, grasp: Grasp):
         data = conic_constraints(grasp, margin="shared")
-        q = np.zeros(data.n_var)
-        q[data.n_t] = -1.0
-        P = sp.csc_matrix((data.n_var, data.n_var))
+        P, q = margin_objective(data.n_var)
         return P, q, data.A, data.b.copy(), data.clarabel_cones(), data, -1.0
 
 

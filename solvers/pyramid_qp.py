@@ -41,7 +41,7 @@ import scipy.sparse as sp
 
 from gfobench.problems import Grasp
 
-from . import profiles
+from . import backend_settings
 from .backends import CLARABEL, DAQP, HIGHS, OSQP, PIQP, PROXQP, QUADPROG
 from .base import Result, Solver
 from .common import outside_range
@@ -57,7 +57,7 @@ WARM = frozenset({"osqp", "proxqp"})
 OWN_STATUS = frozenset({"osqp", "proxqp", "piqp", "clarabel"})
 #: backends that stop at the time limit and say so; the others are judged by the clock
 OWN_TIMEOUT = frozenset({"osqp", "clarabel"})
-#: options beyond the profile's tolerances: ProxQP's duality-gap test (off by default;
+#: options beyond the level's tolerances: ProxQP's duality-gap test (off by default;
 #: without it ProxQP stops up to 1e-4 above the optimum at eps 1e-7) and the timings ProxQP
 #: and PIQP only report on request (OSQP's polishing is its declared option ``polish``, on
 #: by default: its documentation's advice for accurate solutions)
@@ -171,8 +171,8 @@ class PyramidQP(Solver):
         rows = pyramid_rows(grasp, "inner", self.facets)
         problem = qp_problem(grasp, rows, backend in DENSE)
         options = {
-            **profiles.tolerances(backend, settings),
-            **profiles.time_limit_options(backend, time_limit),
+            **backend_settings.tolerances(backend, settings),
+            **backend_settings.time_limit_options(backend, time_limit),
             **EXTRA_OPTIONS.get(backend, {}),
             **{o.name: self.options[o.name] for o in self.facts.native
                if o.name in self.options},

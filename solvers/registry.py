@@ -23,7 +23,7 @@ import os
 from importlib import metadata
 from typing import Any
 
-from . import profiles
+from . import backend_settings
 from .base import Backend, Solver
 from .formulations import FORMULATIONS
 from .options import OptionError, expand
@@ -40,6 +40,7 @@ REGISTRY: dict[str, tuple[str, str, dict]] = {
     "margin:scs": ("cvxpy_socp", "CvxpyMargin", {"backend": "scs"}),
     "barrier:clarabel-direct": ("clarabel_direct", "ClarabelBarrier", {}),
     "margin:clarabel-direct": ("clarabel_direct", "ClarabelMargin", {}),
+    "margin:scs-direct": ("scs_direct", "ScsMargin", {}),
     "barrier:ipopt": ("ipopt", "IpoptBarrier", {}),
     "margin:ipopt": ("ipopt", "IpoptMargin", {}),
     "pyramid-lp:highs": ("pyramid_lp", "PyramidLP", {"backend": "highs"}),
@@ -90,7 +91,7 @@ class RegistrationError(ValueError):
 def check_class(solver_id: str, cls: type, fixed: dict) -> None:
     """Refuse (RegistrationError) a class that cannot stand behind ``solver_id``: not a
     :class:`Solver`, an unknown formulation, an id other than ``formulation:backend``, a
-    backend it does not declare, or an accuracy row the profile table lacks."""
+    backend it does not declare, or an accuracy row the accuracy table lacks."""
     def fault(why: str) -> RegistrationError:
         return RegistrationError(f"solver {solver_id!r} ({cls.__module__}.{cls.__name__}): "
                                  f"{why}")
@@ -107,9 +108,9 @@ def check_class(solver_id: str, cls: type, fixed: dict) -> None:
         raise fault(f"backend {backend!r} is not among its declared backends "
                     f"({', '.join(cls.backends) or 'none'})")
     accuracy = cls.backends[backend].accuracy
-    if accuracy is not None and accuracy not in profiles.TOLERANCES:
+    if accuracy is not None and accuracy not in backend_settings.TOLERANCES:
         raise fault(f"backend {backend!r} names accuracy row {accuracy!r}, which "
-                    "gfobench.solvers.profiles.TOLERANCES lacks (add the row there)")
+                    "gfobench.solvers.backend_settings.TOLERANCES lacks (add the row there)")
 
 
 def register(cls: type[Solver], **fixed: Any) -> str:

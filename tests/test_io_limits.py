@@ -11,8 +11,8 @@ import os
 import numpy as np
 import pytest
 
-from gfobench.benchmarks.load_ratio import build
 from gfobench.problems import io
+from gfobench.problems.instances import build
 from gfobench.problems.io import from_dict, to_dict, validate
 
 #: the documented size limit [bytes] (16 MiB)

@@ -13,7 +13,6 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from typer.testing import CliRunner
 
-from gfobench.benchmarks import load_ratio
 from gfobench.benchmarks.cli import app
 from gfobench.problems import Grasp, instances
 from gfobench.problems.check import check
@@ -119,7 +118,7 @@ def test_lmi_logdet_is_another_cost_than_v0():
                                     and i.split(":")[0] not in ("lmi-logdet",
                                                                 "pyramid-normal")])
 def test_infeasible_load_is_certified(solver):
-    grasp = load_ratio.build("fivefinger-lr2")
+    grasp = instances.build("fivefinger-lr2")
     result = get(solver).solve(grasp)
     assert result.status == "infeasible"
     assert check(grasp, None, result.certificate).certificate_verified
@@ -158,7 +157,7 @@ def test_pyramid_normal_bounds_total_normal_from_above(name):
     assert lp.status == "optimal" and check(grasp, lp.forces).passed  # inner: exact-feasible
     # the inscribed 8-facet pyramid holds the cone of friction μ cos(π/8)
     assert exact * (1 - 1e-6) <= lp.objective <= exact / np.cos(np.pi / 8) * (1 + 1e-6)
-    infeasible = get("pyramid-normal:highs").solve(load_ratio.build("fivefinger-lr2"))
+    infeasible = get("pyramid-normal:highs").solve(instances.build("fivefinger-lr2"))
     assert infeasible.status == "infeasible" and infeasible.certificate is None
 
 
@@ -170,7 +169,7 @@ def test_only_the_objectives_section_runs_the_new_formulations():
     section = next(s for s in default.sections if s.name == "objectives")
     assert set(suites.instance_names(section)) <= set(suites.OBJECTIVE_INSTANCES)
     suite = suites.Suite("t", "test", (
-        suites.Section("agreement", ("twodisk-soft",)), section))
+        suites.SuiteSection("agreement", ("twodisk-soft",)), section))
     units = [u for u in planning.plan(suite, planning.Request("t"), "r").units
              if u.kind == "solve"]
     by_section: dict[str, set[str]] = {}

@@ -21,13 +21,13 @@ from typer.testing import CliRunner
 
 from gfobench.benchmarks import paper, reporting, sections, store
 from gfobench.benchmarks.cli import app
-from gfobench.benchmarks.sections.base import Body, ReportSection, plain
+from gfobench.benchmarks.sections.base import Body, SectionEntry, plain
 from gfobench.report import (
     Panel,
     Paragraph,
     Plot,
     Report,
-    Section,
+    ReportSection,
     Table,
     Trace,
     figures,
@@ -130,7 +130,7 @@ def _solves_per_solver(run: sections.RunTables) -> Body:
 
 def test_a_section_registered_in_the_list_shows_in_the_report(synthetic, tmp_path,
                                                                monkeypatch):
-    extra = ReportSection("extra", "Solves per solver, an extra section", _solves_per_solver)
+    extra = SectionEntry("extra", "Solves per solver, an extra section", _solves_per_solver)
     monkeypatch.setattr(sections, "SECTIONS", (*sections.SECTIONS[:2], extra,
                                                *sections.SECTIONS[2:]))
     result = report_cli(synthetic, "-o", tmp_path)
@@ -303,7 +303,7 @@ def test_unwritable_output_is_one_line_and_exit_2(synthetic, tmp_path):
 
 def test_escaping_in_the_view_alone(tmp_path):
     name = '<img src=x onerror="alert(1)">'
-    report = Report(name, name, (Section("s", name, (
+    report = Report(name, name, (ReportSection("s", name, (
         Table("t", name, pd.DataFrame({name: [name, 1.5]})),
         Plot("p", name, (Panel(name, name, name),),
              (Trace(name, (name, "b"), (1.0, 2.0), style="bar", hover=(name, name)),)),
@@ -341,7 +341,7 @@ def test_format_number(value, text):
 
 def test_percent_columns_show_percentages_and_keep_fractions(tmp_path):
     frame = pd.DataFrame({"solver": ["a", "b"], "success_rate": [0.9375, np.nan]})
-    report = Report("t", "s", (Section("s", "S", (
+    report = Report("t", "s", (ReportSection("s", "S", (
         Table("rates", "Rates", frame, percent=("success_rate",)),)),))
     page = html.render_html(report)
     assert '<td class="num" data-sort="0.9375">93.8 %</td>' in page

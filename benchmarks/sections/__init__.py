@@ -22,22 +22,22 @@ from . import (
     summary,
     timing,
 )
-from .base import Body, ReportSection, RunTables
+from .base import Body, RunTables, SectionEntry
 
-__all__ = ["SECTIONS", "SECTION_KEYS", "Body", "ReportSection", "RunTables"]
+__all__ = ["SECTIONS", "SECTION_KEYS", "Body", "SectionEntry", "RunTables"]
 
 #: every section of the report, in order: key (HTML id), title (stable), compute function
-SECTIONS: tuple[ReportSection, ...] = (
-    ReportSection("run", "The run", run.body),
-    ReportSection("summary", "Summary per solver", summary.body),
-    ReportSection("agreement", "Agreement per formulation", agreement.body),
-    ReportSection("feasibility", "Feasibility", feasibility.body),
-    ReportSection("timing", "Timing", timing.body),
-    ReportSection("scaling", "Scaling", scaling.body),
-    ReportSection("paper", "The paper: the two-disk hand (§7)", paper.body),
-    ReportSection("published", "Published values and other grasp-force problems",
+SECTIONS: tuple[SectionEntry, ...] = (
+    SectionEntry("run", "The run", run.body),
+    SectionEntry("summary", "Summary per solver", summary.body),
+    SectionEntry("agreement", "Agreement per formulation", agreement.body),
+    SectionEntry("feasibility", "Feasibility", feasibility.body),
+    SectionEntry("timing", "Timing", timing.body),
+    SectionEntry("scaling", "Scaling", scaling.body),
+    SectionEntry("paper", "The paper: the two-disk hand (§7)", paper.body),
+    SectionEntry("published", "Published values and other grasp-force problems",
                   published.body),
-    ReportSection("dataset", "Your grasp files", dataset.body),
+    SectionEntry("dataset", "Your grasp files", dataset.body),
 )
 #: the keys of :data:`SECTIONS`, in order
 SECTION_KEYS = tuple(section.key for section in SECTIONS)

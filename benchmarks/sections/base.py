@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import pandas as pd
 
-from gfobench.report import Section
+from gfobench.report import ReportSection
 from gfobench.report.content import Block
 from gfobench.solvers.formulations import FORMULATIONS
 
@@ -74,7 +74,7 @@ class Body:
 
 
 @dataclass(frozen=True)
-class ReportSection:
+class SectionEntry:
     """One entry of the list of report sections.
 
     Attributes
@@ -88,10 +88,10 @@ class ReportSection:
     title: str
     compute: Callable[[RunTables], Body]
 
-    def build(self, run: RunTables) -> Section:
+    def build(self, run: RunTables) -> ReportSection:
         """The section of ``run``, ready to render."""
         body = self.compute(run)
-        return Section(self.key, self.title, body.blocks, empty=body.empty)
+        return ReportSection(self.key, self.title, body.blocks, empty=body.empty)
 
 
 def in_section(results: pd.DataFrame, section: str) -> pd.DataFrame:

@@ -22,7 +22,7 @@ LAW_COLORS = {
 EXACT_COLOR = "#22303c"
 CLAIM_COLOR = "#c03a5b"
 FIGURE_NUMBERS = {"rest": 4, "w1": 5, "w2": 6}
-PROFILE_TITLES = {"rest": "at rest", "w1": "under w1 = (0, 0, −10 N)",
+LOAD_PROFILE_TITLES = {"rest": "at rest", "w1": "under w1 = (0, 0, −10 N)",
                   "w2": "under w2 = (−6 N, 0, 0)"}
 #: tracking panels: (column of the tracked value, its exact column, contact or None, title)
 TRACKING_PANELS = (
@@ -78,7 +78,7 @@ def tracking_plot(tracking: pd.DataFrame, profile: str) -> Plot:
     number = FIGURE_NUMBERS[profile]
     return Plot(
         f"paper-fig{number}-{profile}",
-        f"Fig. {number} reproduced: two-disk hand {PROFILE_TITLES[profile]}, 25 s",
+        f"Fig. {number} reproduced: two-disk hand {LOAD_PROFILE_TITLES[profile]}, 25 s",
         panels,
         tuple(traces) if len(data) else (),
         caption=(
@@ -107,7 +107,7 @@ def _paper_highlights(claims: pd.DataFrame, plateaus: pd.DataFrame,
         if row["closest"]:
             note += f"; closest: {row['closest']}"
         items.append(Highlight(
-            f"squeeze {PROFILE_TITLES[claim.profile].split(' = ')[0]}", value, note,
+            f"squeeze {LOAD_PROFILE_TITLES[claim.profile].split(' = ')[0]}", value, note,
         ))
     if len(updates):
         fastest = updates.sort_values("median_us").iloc[0]

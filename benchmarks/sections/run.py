@@ -41,7 +41,7 @@ def _run_facts(info: dict, results: pd.DataFrame) -> list[Highlight]:
         Highlight("parallelism", f"{workers} × {executor.get('kind', '—')}", timings),
         Highlight("solves", f"{len(results)}",
                   f"{results['instance'].nunique()} instances × "
-                  f"{results['solver'].nunique()} solvers; profiles "
+                  f"{results['solver'].nunique()} solvers; settings "
                   + (", ".join(settings) or "—")),
     ]
 

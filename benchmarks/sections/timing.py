@@ -55,7 +55,7 @@ def cold_warm_table(results: pd.DataFrame) -> pd.DataFrame:
     return formulation_order(out[columns]).reset_index(drop=True)
 
 
-def _profile_traces(results: pd.DataFrame) -> list[Trace]:
+def _performance_profile_traces(results: pd.DataFrame) -> list[Trace]:
     traces = []
     for index, column in enumerate(("solve_time_s", "setup_time_s")):
         profile = metrics.performance_profile(results, column=column)
@@ -101,7 +101,7 @@ def body(run: RunTables) -> Body:
                 "Setup (building the model) and solve (the solve alone; the backend's own "
                 "figure where it reports one) apart, cold and warm apart. Per problem the "
                 "median over repeats; a problem a solver did not solve counts at the time "
-                "limit in shifted geometric means and as never solved in the profiles."
+                "limit in shifted geometric means and as never solved in the performance profiles."
                 + note
             ),
             Table("timing", "Solvers ranked within each formulation", table,
@@ -115,7 +115,7 @@ def body(run: RunTables) -> Body:
                         "fraction of problems", log_x=True),
                   Panel("setup time, cold", "τ (time over the fastest solver's)",
                         "fraction of problems", log_x=True)),
-                 tuple(_profile_traces(results)) if len(results) else (),
+                 tuple(_performance_profile_traces(results)) if len(results) else (),
                  "The fraction of problems each solver solves within τ times the best time.",
                  columns=2),
             Plot("timing-distributions", "Distributions of solve and setup time",

@@ -27,7 +27,7 @@ from .files import (
 )
 from .frames import (
     ADDED_COLUMNS,
-    BORDERLINE,
+    BORDERLINE_MARGIN,
     FORCES_COLUMNS,
     REFERENCES_COLUMNS,
     RESULTS_COLUMNS,
@@ -63,7 +63,7 @@ from .stored import (
 
 __all__ = [
     "ADDED_COLUMNS",
-    "BORDERLINE",
+    "BORDERLINE_MARGIN",
     "DAMAGED",
     "FORCES_COLUMNS",
     "JOURNAL",

@@ -10,7 +10,7 @@ convex and holds 0 strictly inside, so r < 1 is feasible and r > 1 infeasible: t
 are ``feasible`` / ``infeasible`` by construction, no solver is asked.
 
 Names are rebuildable from the name alone: ``<base>-lr<ratio>`` (``sphere-n8-s1-lr0.9``,
-``fivefinger-lr1.1``), base any name :func:`gfobench.problems.instances.build` accepts, ratio
+``fivefinger-lr1.1``), base any name :func:`gfobench.problems.instances.build_base` accepts, ratio
 a plain decimal in canonical form (``0.5``, ``2``, not ``0.50`` or ``2.0``). Ratios within
 :data:`BOUNDARY_GAP` of 1 are refused: their label would rest on λ_max's last digits.
 
@@ -21,8 +21,8 @@ normalized so that the scaled wrench ‖D d‖ = 1; λ_max is then in newtons of
 :func:`project_direction` and :func:`max_load` take a given direction instead.
 
 λ_max is solved with Clarabel's own API on :func:`gfobench.problems.conic.conic_constraints`
-(``margin=None``, zero wrench) plus one column for λ, with every tolerance the profiles
-set at :data:`SOLVE_TOL` (fixed, so that the instances do not move with the profiles;
+(``margin=None``, zero wrench) plus one column for λ, with every tolerance the accuracy levels
+set at :data:`SOLVE_TOL` (fixed, so that the instances do not move with the accuracy levels;
 :data:`FALLBACK_TOL` where that ends AlmostSolved, as it does on some soft-finger
 grasps); s*(0) the same way on the margin form. Both are cached per base within a process.
 
@@ -44,10 +44,9 @@ from functools import cache
 import numpy as np
 import scipy.sparse as sp
 
-from gfobench.problems import Grasp, instances
-from gfobench.problems import equilibrium as eq
-from gfobench.problems.conic import ConicData, conic_constraints
-from gfobench.solvers import profiles
+from . import equilibrium, instances
+from .conic import ConicData, conic_constraints
+from .grasp import Grasp
 
 #: the ratios of a family when none are given (docs/model.md: timing and scaling use 0.5)
 RATIOS = (0.5, 0.9, 1.1, 2.0)
@@ -166,18 +165,11 @@ def _solve_max(grasp: Grasp, data: ConicData, column: sp.csc_matrix | None) -> f
     AlmostSolved."""
     import clarabel
 
+    from gfobench.solvers.clarabel_api import clarabel_settings, maximize_last
+
     A = data.A if column is None else sp.hstack([data.A, column], format="csc")
-    n_var = A.shape[1]
-    q = np.zeros(n_var)
-    q[-1] = -1.0
     for tol in (SOLVE_TOL, FALLBACK_TOL):
-        settings = clarabel.DefaultSettings()
-        settings.verbose = False
-        for option in profiles.tolerances("clarabel", "high"):
-            setattr(settings, option, tol)
-        result = clarabel.DefaultSolver(
-            sp.csc_matrix((n_var, n_var)), q, A, data.b, data.clarabel_cones(), settings
-        ).solve()
+        result = maximize_last(A, data.b, data.clarabel_cones(), clarabel_settings(tol=tol)).solve()
         if result.status != clarabel.SolverStatus.AlmostSolved:
             break
     if result.status != clarabel.SolverStatus.Solved:
@@ -193,7 +185,8 @@ def rest_margin(grasp: Grasp) -> float:
 def max_load(grasp: Grasp, direction: np.ndarray) -> float:
     """λ_max = max λ s.t. G t + λ d = 0, σ_ij(t) ≤ 0, for d (6,) in range(G) [N, N·m]."""
     data = conic_constraints(grasp, margin=None, wrench=np.zeros(6))
-    d_reduced = eq.reduce_equilibrium(grasp.G, np.asarray(direction, dtype=float), grasp.scale)[2]
+    d_reduced = equilibrium.reduce_equilibrium(grasp.G, np.asarray(direction, dtype=float),
+                                               grasp.scale)[2]
     rows = np.arange(data.eq_rows)
     column = sp.csc_matrix(
         (d_reduced, (rows, np.zeros(data.eq_rows, dtype=int))), shape=(data.A.shape[0], 1)
@@ -204,7 +197,7 @@ def max_load(grasp: Grasp, direction: np.ndarray) -> float:
 @cache
 def _base(base: str) -> tuple[Grasp, np.ndarray, float]:
     """The base grasp, its direction and λ_max (one pair of SOCPs per base and process)."""
-    grasp = instances.build(base)
+    grasp = instances.build_base(base)
     margin = rest_margin(grasp)
     if not margin > REST_MARGIN:
         raise LoadRatioError(
@@ -240,10 +233,3 @@ def family(base_name: str, ratios=RATIOS) -> list[LoadRatioMember]:
     """The members of ``base_name``'s family at ``ratios``, in the order given."""
     return [member(member_name(base_name, r)) for r in ratios]
 
-
-def build(name: str) -> Grasp:
-    """Every instance name: load-ratio members here, the rest by
-    :func:`gfobench.problems.instances.build`."""
-    if is_member_name(name):
-        return member(name).grasp
-    return instances.build(name)
