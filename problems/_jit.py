@@ -25,7 +25,8 @@ ROOT = Path(__file__).resolve().parent.parent
 #: every file that defines compiled kernels, relative to :data:`ROOT`
 KERNEL_SOURCES = ("problems/_jit.py", "problems/contacts.py", "problems/cost.py",
                   "problems/equilibrium.py", "problems/sigma.py", "solvers/newton/kernels.py",
-                  "solvers/newton/phase1_kernels.py",
+                  "solvers/newton/layout_kernels.py", "solvers/newton/value_kernels.py",
+                  "solvers/newton/step_kernels.py", "solvers/newton/phase1_kernels.py",
                   "solvers/newton/tracking_kernels.py")
 
 

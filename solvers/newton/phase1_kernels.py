@@ -1,8 +1,8 @@
 """Compiled kernels of phase I: max s s.t. σ_ij(t) + s ≤ 0, G t + w = 0, by a log-barrier
-path-following method on (t, s) with the Newton core of
-:mod:`gfobench.solvers.newton.kernels` (its shared arguments ``geo``, ``GrT``, ``wr``; the
-margin s is a border of the Schur system). Used by ``barrier:newton-phase1`` and, with
-bounds on components of t (a box), by ``barrier:newton``'s Proposition-3 box test.
+path-following method on (t, s) with the Newton step of :mod:`.step_kernels` (the shared arguments
+``geo``, ``GrT``, ``wr`` of :mod:`.layout_kernels`; the margin s is a border of the Schur
+system). Used by ``barrier:newton-phase1`` and, with bounds on components of t (a box), by
+``barrier:newton``'s Proposition-3 box test.
 """
 
 import numpy as np
@@ -10,7 +10,7 @@ import numpy as np
 from gfobench.problems._jit import njit
 from gfobench.problems.contacts import COMPONENTS, CONSTRAINTS, FRICTIONLESS, SOFT
 
-from .kernels import (
+from .layout_kernels import (
     ARMIJO,
     BAD_START,
     BORDERLINE,
@@ -31,12 +31,11 @@ from .kernels import (
     W_NU,
     W_STEP,
     W_TRIAL,
-    kkt_step,
     make_scratch,
     make_work,
-    max_sigma,
-    trial_point,
 )
+from .step_kernels import kkt_step, trial_point
+from .value_kernels import max_sigma
 
 #: phase I: centring ends at λ² ≤ CENTRED (λ² of the dimensionless log barrier)
 CENTRED = 1e-14
@@ -67,19 +66,28 @@ OUTER_LIMIT = 60
 
 
 @njit
-def _cone_rows(i, geo):
-    """Contact i's phase-I rows: (count, kinds (3,), U (3, 5), C (3,), SQ (3, 4)) — kind 1 a
+def make_cone_scratch():
+    """Scratch of the phase-I terms of one contact: (kinds (3,), U (3, 5), C (3,),
+    SQ (3, 4), shares (3,), dQ (5,), z (5,), grad (5,), hess (5, 5)) — allocated once per
+    phase-I solve, not per contact and evaluation."""
+    return (np.zeros(3, dtype=np.int64), np.zeros((3, 5)), np.zeros(3), np.zeros((3, 4)),
+            np.zeros(3), np.zeros(5), np.zeros(5), np.zeros(5), np.zeros((5, 5)))
+
+
+@njit(inline=True)
+def _cone_rows(i, geo, kinds, U, C, SQ):
+    """Contact i's phase-I rows into kinds (3,), U (3, 5), C (3,), SQ (3, 4) — kind 1 a
     norm row ‖x‖ ≤ u with u = U·z + C and x_a² weighted by SQ, kind 0 an affine row
-    q = U·z + C (z = (components, s), s in slot 4)."""
+    q = U·z + C (z = (components, s), s in slot 4); returns their count."""
     models, offsets, normals, alpha, fmin, fmax, e, weights = geo
-    kinds = np.zeros(3, dtype=np.int64)
-    U = np.zeros((3, 5))
-    C = np.zeros(3)
-    SQ = np.zeros((3, 4))
+    kinds[:] = 0
+    U[:, :] = 0.0
+    C[:] = 0.0
+    SQ[:, :] = 0.0
     if models[i] == FRICTIONLESS:
         U[0, 0], U[0, 4], C[0] = -1.0, -1.0, fmax[i]
         U[1, 0], U[1, 4], C[1] = 1.0, -1.0, -fmin[i]
-        return 2, kinds, U, C, SQ
+        return 2
     kinds[0] = 1
     U[0, 4], C[0] = -1.0, fmax[i]
     for a in range(3):
@@ -92,35 +100,37 @@ def _cone_rows(i, geo):
     U[2, 4] = -1.0 / alpha[i]
     if models[i] == SOFT:
         SQ[2, 3] = 1.0 / (e[i] * e[i])
-    return 3, kinds, U, C, SQ
+    return 3
 
 
-@njit
-def _phase1_contact(i, t, s, geo, z, grad, hess, want):
-    """Contact i's barrier terms at (t, s): returns (Σ f, (∂f/∂s) of each row (3,)), and
-    with ``want`` their gradient ``grad`` (5,) and Hessian ``hess`` (5, 5) in z (slot 4 is
-    s; unused component slots stay zero). Σ f is +∞ outside the domain."""
+@njit(inline=True)
+def _phase1_contact(i, t, s, geo, cs, want):
+    """Contact i's barrier terms at (t, s) with the scratch ``cs``
+    (:func:`make_cone_scratch`): returns Σ f and writes the (∂f/∂s) of each row into its
+    ``shares`` (3,); with ``want`` also their gradient ``grad`` (5,) and Hessian ``hess``
+    (5, 5) in z (slot 4 is s; unused component slots stay zero). Σ f is +∞ outside the
+    domain."""
+    kinds, U, C, SQ, shares, dQ, z, grad, hess = cs
     d = COMPONENTS[geo[GEO_MODELS][i]]
     o = geo[GEO_OFFSETS][i]
-    count, kinds, U, C, SQ = _cone_rows(i, geo)
+    count = _cone_rows(i, geo, kinds, U, C, SQ)
     for a in range(5):
         z[a] = 0.0
     for a in range(d):
         z[a] = t[o + a]
     z[4] = s
-    shares = np.zeros(3)
+    shares[:] = 0.0
     total = 0.0
     if want:
         grad[:] = 0.0
         hess[:, :] = 0.0
-    dQ = np.zeros(5)
     for j in range(count):
         u = C[j]
         for a in range(5):
             u += U[j, a] * z[a]
         if kinds[j] == 0:
             if not u > 0.0:
-                return np.inf, shares
+                return np.inf
             total -= np.log(u)
             shares[j] = -U[j, 4] / u
             if want:
@@ -133,7 +143,7 @@ def _phase1_contact(i, t, s, geo, z, grad, hess, want):
         for a in range(4):
             Q -= SQ[j, a] * z[a] * z[a]
         if not (u > 0.0 and Q > 0.0):
-            return np.inf, shares
+            return np.inf
         total -= np.log(Q)
         for a in range(5):
             dQ[a] = 2.0 * u * U[j, a] - (2.0 * SQ[j, a] * z[a] if a < 4 else 0.0)
@@ -144,7 +154,7 @@ def _phase1_contact(i, t, s, geo, z, grad, hess, want):
                 for c in range(5):
                     d2Q = 2.0 * U[j, a] * U[j, c] - (2.0 * SQ[j, a] if a == c and a < 4 else 0.0)
                     hess[a, c] += dQ[a] * dQ[c] / (Q * Q) - d2Q / Q
-    return total, shares
+    return total
 
 
 @njit
@@ -156,20 +166,18 @@ def make_box(index, lo, hi, offsets):
 
 
 @njit
-def phase1_derivatives(t, s, tau, geo, g, Hb, b, box):
+def phase1_derivatives(t, s, tau, geo, g, Hb, b, box, cs):
     """F_τ with its derivatives: g (m,) = ∂F/∂t, Hb the t-blocks of ∇²F, b (m,) the
     border ∂²F/∂t∂s; ``box`` (:func:`make_box`) adds −log(hi_k − t_j) − log(t_j − lo_k)
-    per bounded component j (diagonal in its contact's block, free of s). Returns (F,
-    ∂F/∂s, ∂²F/∂s²)."""
+    per bounded component j (diagonal in its contact's block, free of s); cs is the
+    scratch of :func:`make_cone_scratch`. Returns (F, ∂F/∂s, ∂²F/∂s²)."""
     models, offsets = geo[GEO_MODELS], geo[GEO_OFFSETS]
-    z = np.zeros(5)
-    grad = np.zeros(5)
-    hess = np.zeros((5, 5))
+    grad, hess = cs[7], cs[8]
     F = -tau * s
     gs = -tau
     hss = 0.0
     for i in range(models.shape[0]):
-        f, _ = _phase1_contact(i, t, s, geo, z, grad, hess, True)
+        f = _phase1_contact(i, t, s, geo, cs, True)
         if not f < np.inf:
             return np.inf, np.nan, np.nan
         F += f
@@ -241,16 +249,16 @@ def phase1(t, geo, GrT, wr, max_iter, gap_tol, box, bound):
     if not np.isfinite(worst):
         return BAD_START, np.nan, np.nan, 0, nu
     s = -worst - np.min(fmin)
-    z = np.zeros(5)
+    cs = make_cone_scratch()
     tau = 0.0
     for i in range(n):
-        f, shares = _phase1_contact(i, t, s, geo, z, z, z.reshape((1, 5)), False)
+        _phase1_contact(i, t, s, geo, cs, False)
         for j in range(3):
-            tau += shares[j]
+            tau += cs[4][j]
     parameter = barrier_parameter(models) + 2 * box[0].shape[0]
     steps = 0
     for _ in range(OUTER_LIMIT):
-        F, gs, hss = phase1_derivatives(t, s, tau, geo, g, Hb, b, box)
+        F, gs, hss = phase1_derivatives(t, s, tau, geo, g, Hb, b, box, cs)
         centred = False
         for _ in range(max_iter):
             ok, lam2, ds = kkt_step(g, zero, Hb, GrT, geo, work, b, gs, hss)
@@ -266,7 +274,7 @@ def phase1(t, geo, GrT, wr, max_iter, gap_tol, box, bound):
             for _ in range(HALVINGS):
                 trial_point(t, d, alpha, GrT, wr, t2, c)
                 s2 = s + alpha * ds
-                F2, gs2, hss2 = phase1_derivatives(t2, s2, tau, geo, g2, Hb2, b2, box)
+                F2, gs2, hss2 = phase1_derivatives(t2, s2, tau, geo, g2, Hb2, b2, box, cs)
                 # in the quadratic region (λ² ≤ PHASE1_NEAR) the full step is taken once it
                 # stays in the domain: its decrease is below the rounding of F
                 if F2 <= F - ARMIJO * alpha * lam2 or (lam2 <= PHASE1_NEAR and F2 < np.inf):
@@ -301,10 +309,10 @@ def phase1_duals(t, s, tau, geo):
     a model's count; Σλ = 1 on the central path) — for a norm row the head of its cone
     dual times the factor of :func:`gfobench.problems.conic.certificate_from_duals`."""
     n = geo[GEO_MODELS].shape[0]
-    z = np.zeros(5)
+    cs = make_cone_scratch()
     lam = np.full((n, 3), np.nan)
     for i in range(n):
-        f, shares = _phase1_contact(i, t, s, geo, z, z, z.reshape((1, 5)), False)
+        _phase1_contact(i, t, s, geo, cs, False)
         for j in range(CONSTRAINTS[geo[GEO_MODELS][i]]):
-            lam[i, j] = shares[j] / tau
+            lam[i, j] = cs[4][j] / tau
     return lam

@@ -1,0 +1,154 @@
+"""The named layout of the compiled kernels' state and what every kernel shares: the slots
+of ``geo``, ``work`` and a grasp's record, the outcome codes, the line-search constants
+shared by the Newton loops, and the workspaces.
+
+Shared arguments
+----------------
+geo : ``(models, offsets, normals, alpha, fmin, fmax, e, weights)`` — the contacts:
+    model codes (n,), start of each contact in t (n + 1,), unit inward normals (n, 3),
+    α (n,), force limits (n,) [N], e = μ_τ/μ (n,) [m] and weights ω (n, 3).
+GrT : (m, r) the reduced equilibrium rows Gr, transposed (orthonormal columns; m = len(t)).
+wr : (r,) so that G t + w = 0 ⇔ ``GrT.T @ t + wr = 0``.
+T : (6, r) the multiplier map of :func:`equilibrium.reduce_equilibrium`; also
+    wr(w) = Tᵀ w for any wrench w in range(G).
+scr : σ scratch (:func:`make_scratch`);  work : Newton work arrays (:func:`make_work`;
+    its border slot b stays zero outside phase I).
+"""
+
+import numpy as np
+
+from gfobench.problems import equilibrium as eq
+from gfobench.problems._jit import njit
+from gfobench.problems.contacts import friction_alpha_kernel as friction_alpha
+from gfobench.problems.grasp import RECORD_FIELDS
+
+# -- named layouts of the kernels' state ------------------------------------------------
+#: the slots of ``geo`` (:func:`contact_geometry`)
+(GEO_MODELS, GEO_OFFSETS, GEO_NORMALS, GEO_ALPHA, GEO_FMIN, GEO_FMAX, GEO_E,
+ GEO_WEIGHTS) = range(8)
+#: the slots of ``work`` (:func:`make_work`): gradients at t and at the trial point (m,),
+#: Hessian blocks at both (n, 4, 4), the step and the trial point (m,), the phase-I border
+#: (m,), the Schur matrix (6, 6), the null-space step's reduced gradient, the Schur
+#: step's right-hand side and multipliers and a (6,) block scratch, the (4, 6) and two
+#: (4,) block scratches, the refinement's residual and correction in t (m,) and in ν
+#: (6,), a zero right-hand side (6,), the equality-residual scratch (6,) and the basis of
+#: ker G of the null-space step ((m, 6) when m ≤ 12, else (m, 0))
+(W_GRAD, W_GRAD_TRIAL, W_HESS, W_HESS_TRIAL, W_STEP, W_TRIAL, W_BORDER, W_SCHUR,
+ W_REDUCED, W_RHS, W_NU, W_BLOCK, W_Y, W_Y1, W_YB, W_RES_T, W_DELTA, W_RES_C, W_DNU,
+ W_ZERO, W_C, W_BASIS) = range(22)
+
+
+def _record_slots() -> dict[str, tuple[int, int, int, int]]:
+    """Per field of :data:`gfobench.problems.grasp.RECORD_FIELDS`, (a, b, c, d): its slice
+    of the record of a grasp with n contacts is [a n + b, a n + b + c n + d) — the one
+    definition of the record's layout, read here as constants the compiler folds."""
+    slots, per_n, fixed = {}, 0, 0
+    for name, trailing, per_contact in RECORD_FIELDS:
+        size = int(np.prod(trailing))
+        slots[name] = (per_n, fixed, size if per_contact else 0, 0 if per_contact else size)
+        if per_contact:
+            per_n += size
+        else:
+            fixed += size
+    return slots
+
+
+_SLOTS = _record_slots()
+(REC_POSITIONS, REC_NORMALS, REC_MU, REC_FMIN, REC_FMAX, REC_WEIGHTS, REC_TORSION,
+ REC_REFERENCE, REC_WRENCH) = (_SLOTS[name] for name, _, _ in RECORD_FIELDS)
+
+
+# -- outcome codes --------------------------------------------------------------------
+#: the V_κ minimizer satisfies Proposition 2 (all σ < −κ): it is argmin V_0
+OPTIMAL = 0
+#: w ∉ range(G): no equilibrium exists
+OUTSIDE_RANGE = 1
+#: the V_κ minimizer is not in Ω^κ: the procedure goes on (Proposition 3, κ ← κ/m)
+NOT_IN_OMEGA = 2
+#: Newton converged (the decrement rule held)
+CONVERGED = 3
+#: the start point is not admissible (V not finite there)
+BAD_START = 4
+#: a Cholesky factor failed (a Hessian block or the Schur complement not positive)
+SINGULAR = 5
+#: the line search found no decrease
+LINE_SEARCH = 6
+#: the iteration limit was reached
+ITERATION_LIMIT = 7
+#: phase I: a point with margin s > 0 (at least half the largest margin) was found
+FEASIBLE = 8
+#: phase I: the centred duality gap proves s* < 0
+INFEASIBLE = 9
+#: phase I: the gap closed below its tolerance with s* ≈ 0 (|s*| ≤ the tolerance)
+BORDERLINE = 10
+#: a contact's force p_i is zero on the whole equilibrium set (σ has its kink there)
+ZERO_FORCE = 11
+
+#: Armijo's sufficient-decrease constant and the step halvings allowed
+ARMIJO = 1e-4
+HALVINGS = 60
+
+
+# -- workspaces -----------------------------------------------------------------------
+@njit
+def make_scratch():
+    """σ scratch of one contact, padded to serve every model: S (3,), D (3, 4),
+    H (3, 4, 4)."""
+    return np.zeros(3), np.zeros((3, 4)), np.zeros((3, 4, 4))
+
+
+@njit
+def make_work(n, m):
+    """Work arrays of the Newton kernels for n contacts and len(t) = m.
+
+    Returns (g, g2, Hb, Hb2, d, t2, b, Sr, v1, v2, v3, v4, Y, y1, y2, e1, e2, v5, v6,
+    zero, c, A) — gradients (m,), Hessian blocks (n, 4, 4), step and trial point (m,), the
+    phase-I border (m,), the Schur matrix (6, 6), four (6,) vectors, a (4, 6) and two (4,)
+    block scratches, two (m,) and two (6,) refinement scratches, a (6,) zero right-hand
+    side, a (6,) equality-residual scratch and the basis of ker G of the null-space step,
+    (m, 6) when m ≤ 12 (:func:`null_basis`), else (m, 0) — so that a batch allocates none
+    per grasp.
+    """
+    return (
+        np.zeros(m), np.zeros(m), np.zeros((n, 4, 4)), np.zeros((n, 4, 4)), np.zeros(m),
+        np.zeros(m), np.zeros(m), np.zeros((6, 6)), np.zeros(6), np.zeros(6), np.zeros(6),
+        np.zeros(6), np.zeros((4, 6)), np.zeros(4), np.zeros(4), np.zeros(m), np.zeros(m),
+        np.zeros(6), np.zeros(6), np.zeros(6), np.zeros(6),
+        np.zeros((m, 6 if m <= 12 else 0)),
+    )
+
+
+@njit
+def contact_geometry(models, normals, mu, fmin, fmax, weights, torsion):
+    """The ``geo`` tuple of a grasp (see the module docstring)."""
+    offsets = eq.contact_offsets(models)
+    alpha = friction_alpha(mu)
+    e = torsion / mu
+    return (models, offsets, normals, alpha, fmin, fmax, e, weights)
+
+
+@njit(inline=True)
+def _field(record, n, slot):
+    """The slice of ``record`` that ``slot`` (a, b, c, d) names for n contacts: [a n + b,
+    a n + b + c n + d) (:func:`_record_slots`)."""
+    start = slot[0] * n + slot[1]
+    return record[start:start + slot[2] * n + slot[3]]
+
+
+@njit(inline=True)
+def grasp_fields(record, n):
+    """The float fields of a grasp with n contacts as views into its record (the layout of
+    :func:`gfobench.problems.grasp.record_layout`): positions, normals (n, 3), mu, fmin,
+    fmax (n,), weights (n, 3), torsion (n,), reference_point (3,), wrench (6,)."""
+    positions = _field(record, n, REC_POSITIONS).reshape((n, 3))
+    normals = _field(record, n, REC_NORMALS).reshape((n, 3))
+    mu = _field(record, n, REC_MU)
+    fmin = _field(record, n, REC_FMIN)
+    fmax = _field(record, n, REC_FMAX)
+    weights = _field(record, n, REC_WEIGHTS).reshape((n, 3))
+    torsion = _field(record, n, REC_TORSION)
+    reference_point = _field(record, n, REC_REFERENCE)
+    wrench = _field(record, n, REC_WRENCH)
+    return positions, normals, mu, fmin, fmax, weights, torsion, reference_point, wrench
+
+

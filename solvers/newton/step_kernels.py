@@ -1,0 +1,487 @@
+"""The structured Newton step of the compiled kernels (the shared arguments of
+:mod:`.layout_kernels`).
+
+The Hessian of V in t is block diagonal (one d×d block per contact, d ≤ 4), so the
+equality-constrained step ``[H Grᵀ; Gr 0][Δt; ν] = [−g; −c]`` is solved by eliminating
+through the r×r (r ≤ 6) Schur complement ``S = Gr H⁻¹ Grᵀ``: one Cholesky factor per block,
+one of S, O(m r²) per step (:func:`kkt_step`) — never a dense null-space Hessian of a large
+ker G. A hard contact's block (the common case) goes through the same code with its
+literal size 3, which the compiler unrolls. Where ker G is no larger than the row space
+(dim ker G = m − r ≤ r, so m ≤ 12: the two-disk hand has m − r = 1) the barrier Newton
+steps instead through the (m − r)×(m − r) reduced Hessian AᵀHA in an orthonormal basis A
+of ker G (:func:`null_space_step`), which costs less, needs no block factors and lies in
+ker G by construction. The phase-I step has one more variable, the margin s, that couples
+every block: it is eliminated as a border of the Schur system (one extra row and column).
+"""
+
+import numpy as np
+
+from gfobench.problems._jit import njit
+from gfobench.problems.contacts import COMPONENTS, HARD
+
+from .layout_kernels import (
+    GEO_MODELS,
+    GEO_OFFSETS,
+    W_BLOCK,
+    W_DELTA,
+    W_DNU,
+    W_NU,
+    W_REDUCED,
+    W_RES_C,
+    W_RES_T,
+    W_RHS,
+    W_SCHUR,
+    W_STEP,
+    W_Y,
+    W_YB,
+)
+
+#: relative floor of a Cholesky pivot (modified Cholesky)
+PIVOT_FLOOR = 1e-15
+#: refinements of a Newton step against the residual of the full system, made while the
+#: step's slope −gᵀΔt and quadratic form ΔtᵀHΔt (equal in exact arithmetic) differ by more
+#: than CONSISTENCY relative
+REFINEMENTS = 2
+CONSISTENCY = 1e-8
+
+# -- the structured Newton step ---------------------------------------------------------
+@njit(inline=True)
+def _block_cholesky(Hb, i, d):
+    """In-place lower Cholesky factor of the block Hb[i, :d, :d], a pivot that rounding
+    drives below PIVOT_FLOOR · max diag raised to that floor (a block holding an active
+    quadratic piece has curvatures 3/κ⁴ beside O(1) ones); False when it is not finite."""
+    top = 0.0
+    for j in range(d):
+        top = max(top, abs(Hb[i, j, j]))
+    if not top < np.inf:
+        return False
+    for j in range(d):
+        s = Hb[i, j, j]
+        for k in range(j):
+            s -= Hb[i, j, k] * Hb[i, j, k]
+        if not s > PIVOT_FLOOR * top:
+            if not s == s:
+                return False
+            s = PIVOT_FLOOR * top
+        s = np.sqrt(s)
+        Hb[i, j, j] = s
+        for a in range(j + 1, d):
+            v = Hb[i, a, j]
+            for k in range(j):
+                v -= Hb[i, a, k] * Hb[i, j, k]
+            Hb[i, a, j] = v / s
+    return True
+
+
+@njit(inline=True)
+def _block_forward(Hb, i, d, x, o):
+    """x[o : o + d] ← L_i⁻¹ x[o : o + d] (L_i the factor in Hb[i])."""
+    for a in range(d):
+        v = x[o + a]
+        for k in range(a):
+            v -= Hb[i, a, k] * x[o + k]
+        x[o + a] = v / Hb[i, a, a]
+
+
+@njit(inline=True)
+def _block_solve(Hb, i, d, x, o):
+    """x[o : o + d] ← H_i⁻¹ x[o : o + d] = L_i⁻ᵀ L_i⁻¹ x[o : o + d]."""
+    _block_forward(Hb, i, d, x, o)
+    for a in range(d - 1, -1, -1):
+        v = x[o + a]
+        for k in range(a + 1, d):
+            v -= Hb[i, k, a] * x[o + k]
+        x[o + a] = v / Hb[i, a, a]
+
+
+@njit(inline=True)
+def _block_forward_columns(Hb, i, d, Y, r):
+    """Y[:d, k] ← L_i⁻¹ Y[:d, k] for every column k < r."""
+    for a in range(d):
+        inv = 1.0 / Hb[i, a, a]
+        for k in range(r):
+            v = Y[a, k]
+            for q in range(a):
+                v -= Hb[i, a, q] * Y[q, k]
+            Y[a, k] = v * inv
+
+
+@njit
+def _schur_cholesky(S, r):
+    """In-place lower Cholesky factor of the r×r Schur complement, pivot floor as for the
+    blocks; False when it is not finite."""
+    top = 0.0
+    for j in range(r):
+        top = max(top, abs(S[j, j]))
+    if not top < np.inf:
+        return False
+    for j in range(r):
+        s = S[j, j]
+        for k in range(j):
+            s -= S[j, k] * S[j, k]
+        if not s > PIVOT_FLOOR * top:
+            if not s == s:
+                return False
+            s = PIVOT_FLOOR * top
+        s = np.sqrt(s)
+        S[j, j] = s
+        for a in range(j + 1, r):
+            v = S[a, j]
+            for k in range(j):
+                v -= S[a, k] * S[j, k]
+            S[a, j] = v / s
+    return True
+
+
+@njit
+def _schur_solve(S, r, x):
+    """x ← S⁻¹ x with S's factor."""
+    for a in range(r):
+        v = x[a]
+        for k in range(a):
+            v -= S[a, k] * x[k]
+        x[a] = v / S[a, a]
+    for a in range(r - 1, -1, -1):
+        v = x[a]
+        for k in range(a + 1, r):
+            v -= S[k, a] * x[k]
+        x[a] = v / S[a, a]
+
+
+@njit(inline=True)
+def _block_schur(Hb, i, d, o, GrT, b, Sr, grb, Y, yb):
+    """Contact i's share of the Schur system: its block factored in place
+    (:func:`_block_cholesky`), Y = L_i⁻¹ Gr_iᵀ and yb = L_i⁻¹ b_i (Gr_i, b_i its d rows),
+    Yᵀ Y added to the lower triangle of Sr and Yᵀ yb to grb. Returns (ok, ‖yb‖²)."""
+    r = GrT.shape[1]
+    ok = _block_cholesky(Hb, i, d)
+    for a in range(d):
+        for k in range(r):
+            Y[a, k] = GrT[o + a, k]
+        yb[a] = b[o + a]
+    _block_forward_columns(Hb, i, d, Y, r)
+    _block_forward(Hb, i, d, yb, 0)
+    bb = 0.0
+    for k in range(r):
+        v = 0.0
+        for a in range(d):
+            v += Y[a, k] * yb[a]
+        grb[k] += v
+        for k2 in range(k + 1):
+            w = 0.0
+            for a in range(d):
+                w += Y[a, k] * Y[a, k2]
+            Sr[k, k2] += w
+    for a in range(d):
+        bb += yb[a] * yb[a]
+    return ok, bb
+
+
+@njit
+def _kkt_factor(Hb, GrT, models, offsets, b, hss, Sr, grb, z2, Y, yb):
+    """Factor the step's system: every block H_i = L_i L_iᵀ (in place in Hb), the Schur
+    complement S = Gr H⁻¹ Grᵀ = L_S L_Sᵀ (in Sr), Gr H⁻¹ b (grb) and S⁻¹ Gr H⁻¹ b (z2).
+
+    Returns (ok, coef): coef = h_ss − bᵀH⁻¹b + (Gr H⁻¹ b)ᵀ S⁻¹ (Gr H⁻¹ b), the border's
+    Schur complement; ok False when a factor fails. (Without a border, b = 0 and h_ss = 1:
+    the same arithmetic, and no branch — branches around array code defeat numba's
+    reference-count pruning.)"""
+    m, r = GrT.shape
+    for a in range(r):
+        grb[a] = 0.0
+        for k in range(r):
+            Sr[a, k] = 0.0
+    bb = 0.0
+    ok = True
+    for i in range(models.shape[0]):
+        # a hard contact's block with its literal size, which the compiler unrolls
+        if models[i] == HARD:
+            block_ok, block_bb = _block_schur(Hb, i, 3, offsets[i], GrT, b, Sr, grb, Y, yb)
+        else:
+            block_ok, block_bb = _block_schur(Hb, i, COMPONENTS[models[i]], offsets[i], GrT,
+                                              b, Sr, grb, Y, yb)
+        ok = block_ok and ok
+        bb += block_bb
+    ok = _schur_cholesky(Sr, r) and ok
+    for k in range(r):
+        z2[k] = grb[k]
+    _schur_solve(Sr, r, z2)
+    coef = hss - bb
+    for k in range(r):
+        coef += grb[k] * z2[k]
+    return ok and coef > 0.0, coef
+
+
+@njit(inline=True)
+def _blocks_solve(Hb, models, offsets, x):
+    """x ← H⁻¹ x block by block (Hb holding the factors; hard blocks with literal sizes)."""
+    for i in range(models.shape[0]):
+        if models[i] == HARD:
+            _block_solve(Hb, i, 3, x, offsets[i])
+        else:
+            _block_solve(Hb, i, COMPONENTS[models[i]], x, offsets[i])
+
+
+@njit
+def _kkt_solve(g, c, gs, Hb, GrT, models, offsets, b, coef, Sr, grb, z2, d_out, nu):
+    """Solve the factored system for the right-hand side (−g, −g_s, −c): Δt into d_out,
+    ν into nu; returns Δs."""
+    m, r = GrT.shape
+    # h = H⁻¹ g (in d_out), then ν = S⁻¹(c − Gr h) and bᵀh
+    for a in range(m):
+        d_out[a] = g[a]
+    _blocks_solve(Hb, models, offsets, d_out)
+    bh = 0.0
+    for k in range(r):
+        nu[k] = c[k]
+    for a in range(m):
+        h = d_out[a]
+        bh += b[a] * h
+        for k in range(r):
+            nu[k] -= GrT[a, k] * h
+    _schur_solve(Sr, r, nu)
+    rhs = -gs + bh
+    for k in range(r):
+        rhs += grb[k] * nu[k]
+    ds = rhs / coef
+    for k in range(r):
+        nu[k] -= z2[k] * ds
+    # Δt = −H⁻¹ (g + b Δs + Grᵀ ν)
+    for a in range(m):
+        v = g[a] + b[a] * ds
+        for k in range(r):
+            v += GrT[a, k] * nu[k]
+        d_out[a] = -v
+    _blocks_solve(Hb, models, offsets, d_out)
+    return ds
+
+
+@njit(inline=True)
+def _block_times(Hb, i, d, x, o, out):
+    """out[o : o + d] ← H_i x[o : o + d] = L_i L_iᵀ x[o : o + d] (L_i the factor in Hb[i])."""
+    for a in range(d):
+        v = 0.0
+        for k in range(a, d):
+            v += Hb[i, k, a] * x[o + k]
+        out[o + a] = v
+    for a in range(d - 1, -1, -1):
+        v = 0.0
+        for k in range(a + 1):
+            v += Hb[i, a, k] * out[o + k]
+        out[o + a] = v
+
+
+@njit
+def _hessian_times(Hb, models, offsets, x, out):
+    """out ← H x with H = L Lᵀ block by block (Hb holding the factors; hard blocks with
+    literal sizes)."""
+    for i in range(models.shape[0]):
+        if models[i] == HARD:
+            _block_times(Hb, i, 3, x, offsets[i], out)
+        else:
+            _block_times(Hb, i, COMPONENTS[models[i]], x, offsets[i], out)
+
+
+@njit
+def kkt_step(g, c, Hb, GrT, geo, work, b, gs, hss):
+    """The equality-constrained Newton step, by block elimination.
+
+    Solves ``H Δt + b Δs + Grᵀν = −g``, ``bᵀΔt + h_ss Δs = −g_s``, ``Gr Δt = −c`` for Δt
+    (written into ``work``'s d), ν (``work``'s v3) and Δs, with H the block-diagonal
+    Hessian ``Hb`` (overwritten by its Cholesky factors), b (m,) the border and g_s, h_ss
+    its scalars; without a border pass b = 0, g_s = 0, h_ss = 1 (then Δs = 0). The Schur
+    complement of a V_κ whose quadratic pieces are active is badly conditioned (block
+    curvatures 3/κ⁴ beside O(1)), so while the step's slope −gᵀΔt and its quadratic form
+    ΔtᵀHΔt (equal in exact arithmetic) disagree, the solution is refined against the
+    residual of the full system (same factors, at most REFINEMENTS times), and Δt is
+    finally projected exactly onto {Gr Δt = −c}.
+
+    Returns
+    -------
+    (ok, λ², Δs): ok False when a factor fails; λ² = −(gᵀΔt + g_s Δs), the squared Newton
+    decrement when c = 0 (the step's directional derivative, which the line search uses).
+    """
+    models, offsets = geo[GEO_MODELS], geo[GEO_OFFSETS]
+    d_out, Sr, grb, nu = work[W_STEP], work[W_SCHUR], work[W_RHS], work[W_NU]
+    z2, Y, yb = work[W_BLOCK], work[W_Y], work[W_YB]
+    res_t, delta, res_c, dnu = work[W_RES_T], work[W_DELTA], work[W_RES_C], work[W_DNU]
+    m, r = GrT.shape
+    ok, coef = _kkt_factor(Hb, GrT, models, offsets, b, hss, Sr, grb, z2, Y, yb)
+    ds = _kkt_solve(g, c, gs, Hb, GrT, models, offsets, b, coef, Sr, grb, z2, d_out, nu)
+    for it in range(REFINEMENTS + 1):
+        # the step's two decrement estimates, −(gᵀΔt + g_s Δs) and its quadratic form: they
+        # agree in exact arithmetic; refine only when they do not (ill-conditioning)
+        _hessian_times(Hb, models, offsets, d_out, delta)
+        slope = -gs * ds
+        form = hss * ds * ds
+        for a in range(m):
+            slope -= g[a] * d_out[a]
+            form += d_out[a] * (delta[a] + 2.0 * b[a] * ds)
+        if it == REFINEMENTS or abs(slope - form) <= CONSISTENCY * (abs(slope) + abs(form)):
+            break
+        # the residual of [H Grᵀ b; Gr 0 0; bᵀ 0 h_ss] [Δt; ν; Δs] + [g; c; g_s]
+        res_s = gs + hss * ds
+        for a in range(m):
+            v = g[a] + delta[a] + b[a] * ds
+            res_s += b[a] * d_out[a]
+            for k in range(r):
+                v += GrT[a, k] * nu[k]
+            res_t[a] = v
+        for k in range(r):
+            v = c[k]
+            for a in range(m):
+                v += GrT[a, k] * d_out[a]
+            res_c[k] = v
+        dds = _kkt_solve(res_t, res_c, res_s, Hb, GrT, models, offsets, b, coef, Sr, grb, z2,
+                         delta, dnu)
+        for a in range(m):
+            d_out[a] += delta[a]
+        for k in range(r):
+            nu[k] += dnu[k]
+        ds += dds
+    # exact projection onto {Gr Δt = −c} (Gr has orthonormal rows): its rounding would
+    # otherwise meet the large multipliers ν of an active quadratic piece
+    for k in range(r):
+        v = c[k]
+        for a in range(m):
+            v += GrT[a, k] * d_out[a]
+        res_c[k] = v
+    lam2 = -gs * ds
+    for a in range(m):
+        for k in range(r):
+            d_out[a] -= GrT[a, k] * res_c[k]
+        lam2 -= g[a] * d_out[a]
+    return ok, lam2, ds
+
+
+@njit
+def _remove_components(A, k, B, count):
+    """A[:, k] ← A[:, k] minus its components along the orthonormal columns B[:, :count]
+    (classical Gram–Schmidt; B may be A itself)."""
+    m = A.shape[0]
+    for q in range(count):
+        v = 0.0
+        for a in range(m):
+            v += B[a, q] * A[a, k]
+        for a in range(m):
+            A[a, k] -= v * B[a, q]
+
+
+@njit
+def null_basis(GrT, A):
+    """A[:, :m − r] ← an orthonormal basis of ker G (the complement in R^m of GrT's
+    orthonormal columns) when m − r ≤ r, and return m − r; else return −1 (A untouched).
+
+    Greedy Gram–Schmidt of the unit vectors e_j: each column comes from the e_j with the
+    largest part left outside the columns so far (its squared norm is at least 1/m, so
+    two passes of orthogonalization keep it orthonormal to rounding)."""
+    m, r = GrT.shape
+    dk = m - r
+    if dk > r or dk > A.shape[1]:
+        return -1
+    for k in range(dk):
+        best = -1.0
+        j = 0
+        for a in range(m):
+            left = 1.0
+            for q in range(r):
+                left -= GrT[a, q] * GrT[a, q]
+            for q in range(k):
+                left -= A[a, q] * A[a, q]
+            if left > best:
+                best = left
+                j = a
+        for a in range(m):
+            A[a, k] = 0.0
+        A[j, k] = 1.0
+        for _ in range(2):
+            _remove_components(A, k, GrT, r)
+            _remove_components(A, k, A, k)
+        norm = 0.0
+        for a in range(m):
+            norm += A[a, k] * A[a, k]
+        norm = np.sqrt(norm)
+        for a in range(m):
+            A[a, k] /= norm
+    return dk
+
+
+@njit(inline=True)
+def null_space_step(g, Hb, A, dk, geo, work):
+    """The Newton step Δt = −A (Aᵀ H A)⁻¹ Aᵀ g on {G t + w = 0} through the dk×dk reduced
+    Hessian in the basis A (m, dk) of ker G (:func:`null_basis`, dk ≤ r ≤ 6): O(m dk²),
+    no larger than the Schur complement's O(m r²) and without its ill-conditioning (the
+    step lies in ker G by construction), so no refinement is needed. Δt goes into
+    ``work``'s d; Hb is read, not overwritten.
+
+    Returns (ok, λ²): ok False when the reduced Hessian's factor fails; λ² = −gᵀΔt."""
+    models, offsets = geo[GEO_MODELS], geo[GEO_OFFSETS]
+    d_out, R, y, Y = work[W_STEP], work[W_SCHUR], work[W_REDUCED], work[W_Y]
+    m = g.shape[0]
+    for k in range(dk):
+        y[k] = 0.0
+        for q in range(dk):
+            R[k, q] = 0.0
+    for i in range(models.shape[0]):
+        di = COMPONENTS[models[i]]
+        o = offsets[i]
+        for a in range(di):
+            for k in range(dk):
+                v = 0.0
+                for b in range(di):
+                    v += Hb[i, a, b] * A[o + b, k]
+                Y[a, k] = v
+        for k in range(dk):
+            v = 0.0
+            for a in range(di):
+                v -= A[o + a, k] * g[o + a]
+            y[k] += v
+            for q in range(k + 1):
+                v = 0.0
+                for a in range(di):
+                    v += A[o + a, k] * Y[a, q]
+                R[k, q] += v
+    ok = _schur_cholesky(R, dk)
+    _schur_solve(R, dk, y)
+    lam2 = 0.0
+    for a in range(m):
+        v = 0.0
+        for k in range(dk):
+            v += A[a, k] * y[k]
+        d_out[a] = v
+        lam2 -= g[a] * v
+    return ok, lam2
+
+
+@njit(inline=True)
+def equality_residual(t, GrT, wr, out):
+    """out (r,) ← Gr t + wr."""
+    m, r = GrT.shape
+    for k in range(r):
+        v = wr[k]
+        for a in range(m):
+            v += GrT[a, k] * t[a]
+        out[k] = v
+
+
+@njit(inline=True)
+def project(t, GrT, wr, c):
+    """t ← t − Grᵀ(Gr t + wr): the nearest point of the affine set {G t + w = 0}
+    (c (r,) is scratch)."""
+    m, r = GrT.shape
+    equality_residual(t, GrT, wr, c)
+    for a in range(m):
+        v = 0.0
+        for k in range(r):
+            v += GrT[a, k] * c[k]
+        t[a] -= v
+
+
+@njit(inline=True)
+def trial_point(t, d, alpha, GrT, wr, t2, c):
+    """t2 ← the projection of t + α d onto the affine set (c (r,) is scratch): every trial
+    point of a line search, so the rounding of long steps does not accumulate in the
+    equilibrium residual."""
+    for a in range(t.shape[0]):
+        t2[a] = t[a] + alpha * d[a]
+    project(t2, GrT, wr, c)
