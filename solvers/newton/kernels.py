@@ -295,8 +295,8 @@ def barrier_core(positions, normals, models, mu, fmin, fmax, weights, torsion,
     Proposition 2 test — one grasp, no Python in between. The start is the warm start
     projected onto the equilibrium set, or else the best projected multiple of the nominal
     squeeze (:func:`squeeze_start`), lifted off p_i = 0; when
-    it lies outside Ω^κ̄, a loose minimization of V_K (K = min fmin) comes first (its
-    steps are counted).
+    it lies outside Ω^κ̄, the loose phase (:func:`loose_phase`, from K = LOOSE_KAPPA ·
+    min fmin) comes first (its steps are counted).
 
     Parameters
     ----------

@@ -12,9 +12,10 @@ is ``infeasible`` at once, with the certificate ``(u_out, λ = 0)``.
 1. κ̄ = κ_rel · min fmin (κ_rel = 1e-2); minimize V_κ̄ from the warm start or the best projected
    multiple β·t_nom, β ∈ {1, √2, 2, 2√2}, of the nominal squeeze t_nom (every contact
    pushing along n at (fmin + fmax)/2): the one with the least max σ. A start outside
-   Ω^κ̄ would meet the stiff quadratic pieces of V_κ̄ (curvature 3/κ̄⁴): a loose
-   minimization of V_K with K = min fmin comes first (the minimizer of V_κ̄ is unchanged;
-   it halves the Newton steps on loaded grasps).
+   Ω^κ̄ would meet the stiff quadratic pieces of V_κ̄ (curvature 3/κ̄⁴): a loose phase
+   comes first, V_K from K = 3 · min fmin, then K ← K/10 while K > κ̄ and the point is
+   outside Ω^κ̄ (the minimizer of V_κ̄ is unchanged; docs/newton.md has the measurement
+   that chose it).
 2. Proposition 2: when every σ_ij < −κ at the minimizer it is argmin V_0 → ``optimal``.
 3. Proposition 3 (as docs/errata.md reads it): ``infeasible`` when the box 𝒴 of eq. (20)
    around ŷ_κ holds no feasible point. The proposition holds in any basis of ker G; the
