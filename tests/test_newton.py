@@ -183,6 +183,29 @@ def test_the_free_components_of_t_are_coordinates_of_ker_g(models, seed):
         assert np.linalg.svd(A[free], compute_uv=False).min() > 1e-3
 
 
+@pytest.mark.parametrize("name", ["sphere-n16-s0-lr0.5", "sphere-n16-s0-lr0.99",
+                                  "sphere-n16-s0-lr1.01", "fivefinger"])
+def test_the_loose_phase_leaves_the_minimizer_of_v_kappa_unchanged(name):
+    """The loose stages (K = LOOSE_KAPPA · min fmin, ÷LOOSE_REDUCTION while outside Ω^κ̄)
+    only move the start: V_κ̄ minimized after them and straight from the start agree."""
+    grasp = load_ratio.build(name) if "-lr" in name else instances.build(name)
+    geo, GrT, wr, _, _, _ = K.prepare(grasp.record, grasp.models)
+    start, _ = K.start_point(geo, GrT, wr)
+    fmin = float(np.min(grasp.fmin))
+    kappa = 1e-2 * fmin
+    loose = start.copy()
+    steps = K.loose_phase(loose, kappa, K.LOOSE_KAPPA * fmin, 200, geo, GrT, wr,
+                          K.make_scratch(), K.make_work(grasp.n_contacts, grasp.size))
+    outside = K.max_sigma(start, geo, K.make_scratch()) >= -kappa
+    assert (steps > 0) == outside
+    direct = start.copy()
+    status_a, V_a, _, _ = K.minimize_from(loose, kappa, 1e-14, 200, geo, GrT, wr)
+    status_b, V_b, _, _ = K.minimize_from(direct, kappa, 1e-14, 200, geo, GrT, wr)
+    assert status_a == status_b == K.CONVERGED
+    assert abs(V_a - V_b) <= 1e-12 * abs(V_b)
+    assert np.max(np.abs(loose - direct)) <= 1e-6 * np.max(np.abs(direct))
+
+
 @pytest.mark.parametrize("ratio", [1.01, 2.0])
 def test_infeasible_scaling_members_are_proved_by_the_box_test(ratio):
     """Just past and far past the largest load (n = 16): Proposition 3's box, solved by
