@@ -26,7 +26,8 @@ ROOT = Path(__file__).resolve().parent.parent
 KERNEL_SOURCES = ("problems/_jit.py", "problems/contacts.py", "problems/cost.py",
                   "problems/equilibrium.py", "problems/sigma.py", "solvers/newton/kernels.py",
                   "solvers/newton/phase1_kernels.py",
-                  "solvers/newton/tracking_kernels.py")
+                  "solvers/newton/tracking_kernels.py",
+                  "solvers/newton/twocontact_kernels.py")
 
 
 @cache
@@ -68,3 +69,21 @@ def njit(function=None, *, inline: bool = False):
         return _njit(**options)(function)
     finally:
         _config.CACHE_DIR = user_dir
+
+
+def bound(kernel, *example):
+    """``kernel``'s compiled entry point for the argument types of ``example`` (compiled or
+    loaded from the cache now), which a caller that always passes those types can call
+    without numba's dispatch by type (≈ 0.5 µs a call of 6 arguments); the function itself
+    when ``NUMBA_DISABLE_JIT=1``.
+
+    The entry point converts its arguments as the signature says and checks nothing: a
+    caller must pass exactly the example's types (dtype, dimensions, layout, read-only
+    flag).
+    """
+    if _config.DISABLE_JIT:
+        return kernel
+    from numba import typeof
+
+    kernel(*example)
+    return kernel.overloads[tuple(typeof(value) for value in example)].entry_point

@@ -264,6 +264,13 @@ class Grasp:
         return {MODELS[int(c)] for c in np.unique(self.models)}
 
     @cached_property
+    def structure(self) -> tuple[int, ...]:
+        """The contact model codes as a tuple, computed once per grasp (shared by
+        :meth:`with_wrenches`): the key of what is chosen per structure, such as a
+        solver's compiled fast path."""
+        return tuple(self.models.tolist())
+
+    @cached_property
     def offsets(self) -> np.ndarray:
         """(n + 1,) start index of each contact in t; ``offsets[-1]`` is len(t)."""
         return eq.contact_offsets(self.models)

@@ -92,3 +92,45 @@ def test_a_given_start_is_carried_onto_the_equilibrium_set():
     assert np.allclose(TWODISK.G @ run.forces[0], 0.0, atol=1e-12)
     rest = solve_batch([TWODISK]).forces[0]
     assert np.allclose(run.forces[-1], rest, atol=1e-6)
+
+
+def test_the_tracker_is_the_schur_predictor_step_by_step():
+    """Tracker.update (flat state, the null-space step on the two-disk hand) against the
+    compiled Schur-step update with separately allocated arrays, sample by sample along
+    w1 (one step each from the same t), and on a grasp whose ker G is larger than its
+    row space (m > 12: the tracker keeps the Schur step)."""
+    from gfobench.solvers.newton import kernels as K
+    from gfobench.solvers.newton import tracking_kernels as TK
+    from gfobench.solvers.newton.tracking import Tracker
+
+    times, wrenches = instances.load_profile("w1", 0.01)
+    five = instances.build("fivefinger")
+    for grasp, loads in ((TWODISK, wrenches), (five, [five.external_wrench] * 3)):
+        tracker = Tracker(grasp, loads[0])
+        geo, GrT, _, T, _, _ = K.prepare(grasp.with_wrench(loads[0]).record, grasp.models)
+        scr, work = K.make_scratch(), K.make_work(grasp.n_contacts, grasp.size)
+        previous = loads[0]
+        for w in loads:
+            t = tracker.t.copy()
+            TK.track_update(TK.PREDICTOR, t, previous, w, 1.0, 2.0,
+                            1e-2 * float(np.min(grasp.fmin)), geo, GrT, T, scr, work)
+            assert np.max(np.abs(tracker.update(w) - t)) <= 1e-9 * (1 + np.max(np.abs(t)))
+            previous = w
+
+
+def test_the_tracker_refuses_a_wrench_its_entry_cannot_read():
+    from gfobench.solvers.newton.tracking import Tracker
+
+    tracker = Tracker(TWODISK, TWODISK.external_wrench)
+    for w in ([0.0] * 6, np.zeros(6, dtype=np.float32), np.zeros(5), np.zeros((6, 2))[:, 0]):
+        with pytest.raises(ValueError, match="C-contiguous float64"):
+            tracker.update(w)
+
+
+def test_the_flat_work_has_the_slots_of_make_work():
+    from gfobench.solvers.newton import kernels as K
+
+    for n, m in ((1, 1), (2, 6), (3, 10), (5, 15), (8, 24)):
+        flat = K.work_from(np.zeros(K.work_size(n, m)), n, m)
+        separate = K.make_work(n, m)
+        assert [a.shape for a in flat] == [a.shape for a in separate]

@@ -172,6 +172,60 @@ def make_work(n, m):
     )
 
 
+#: every slot of :func:`work_from` starts at a multiple of this many floats (32 bytes)
+WORK_ALIGN = 4
+
+
+@njit(inline=True)
+def _slot(buffer, start, size):
+    """The view buffer[start : start + size] and the next aligned start."""
+    return buffer[start:start + size], start + (size + WORK_ALIGN - 1) // WORK_ALIGN * WORK_ALIGN
+
+
+def work_size(n, m):
+    """The floats :func:`work_from` needs for n contacts and len(t) = m: every slot of
+    :func:`make_work` rounded up to :data:`WORK_ALIGN`."""
+    basis = 6 * m if m <= 12 else 0
+    sizes = [m, m, 16 * n, 16 * n, m, m, m, 36, 6, 6, 6, 6, 24, 4, 4, m, m, 6, 6, 6, 6, basis]
+    return sum((k + WORK_ALIGN - 1) // WORK_ALIGN * WORK_ALIGN for k in sizes)
+
+
+@njit
+def work_from(buffer, n, m):
+    """:func:`make_work`'s arrays as views of one preallocated flat ``buffer`` (at least
+    :func:`work_size` floats; each view starts on a 32-byte boundary when the buffer
+    does): the same slots and shapes (``tests/test_tracking.py`` keeps them equal), for
+    a caller that keeps its whole state in one array (:class:`gfobench.solvers.newton.
+    tracking.Tracker`)."""
+    s = 0
+    g, s = _slot(buffer, s, m)
+    g2, s = _slot(buffer, s, m)
+    Hb, s = _slot(buffer, s, 16 * n)
+    Hb2, s = _slot(buffer, s, 16 * n)
+    d, s = _slot(buffer, s, m)
+    t2, s = _slot(buffer, s, m)
+    b, s = _slot(buffer, s, m)
+    Sr, s = _slot(buffer, s, 36)
+    v1, s = _slot(buffer, s, 6)
+    v2, s = _slot(buffer, s, 6)
+    v3, s = _slot(buffer, s, 6)
+    v4, s = _slot(buffer, s, 6)
+    Y, s = _slot(buffer, s, 24)
+    y1, s = _slot(buffer, s, 4)
+    y2, s = _slot(buffer, s, 4)
+    e1, s = _slot(buffer, s, m)
+    e2, s = _slot(buffer, s, m)
+    v5, s = _slot(buffer, s, 6)
+    v6, s = _slot(buffer, s, 6)
+    zero, s = _slot(buffer, s, 6)
+    c, s = _slot(buffer, s, 6)
+    k = 6 if m <= 12 else 0
+    A, s = _slot(buffer, s, m * k)
+    return (g, g2, Hb.reshape((n, 4, 4)), Hb2.reshape((n, 4, 4)), d, t2, b, Sr.reshape((6, 6)),
+            v1, v2, v3, v4, Y.reshape((4, 6)), y1, y2, e1, e2, v5, v6, zero, c,
+            A.reshape((m, k)))
+
+
 @njit
 def contact_geometry(models, normals, mu, fmin, fmax, weights, torsion):
     """The ``geo`` tuple of a grasp (see the module docstring)."""
@@ -909,6 +963,16 @@ def barrier_core(positions, normals, models, mu, fmin, fmax, weights, torsion,
         return OUTSIDE_RANGE, np.nan, 0, kappa
     geo = contact_geometry(models, normals, mu, fmin, fmax, weights, torsion)
     GrT = np.ascontiguousarray(Gr.T)
+    return reduced_core(geo, GrT, wr, kappa, eps, max_iter, warm, t_out, scr, work)
+
+
+@njit
+def reduced_core(geo, GrT, wr, kappa, eps, max_iter, warm, t_out, scr, work):
+    """:func:`barrier_core` after the reduction (GrT, wr of any orthonormal basis of the
+    row space of G, w ∈ range(G)): the start, Newton on V_κ at κ = κ̄ and the
+    Proposition 2 test. Returns (code, V, steps, κ̄) as :func:`barrier_core`; t_out (m,)
+    holds the forces."""
+    fmin = geo[GEO_FMIN]
     t = t_out
     c = work[W_C]
     if warm.shape[0] == t.shape[0]:

@@ -75,7 +75,9 @@ import numpy as np
 from gfobench import __version__
 from gfobench.problems import Grasp
 from gfobench.problems import equilibrium as eq
+from gfobench.problems._jit import bound
 from gfobench.problems.check import PROFILE_TOL, Certificate
+from gfobench.problems.contacts import HARD
 from gfobench.problems.cost import KAPPA_REL
 
 from .. import common
@@ -83,6 +85,7 @@ from ..base import Backend, Result, Solver
 from ..options import Option
 from . import kernels as K
 from . import phase1_kernels as P1
+from . import twocontact_kernels as TC
 
 #: the stopping rule λ² ≤ 2·eps·V of each profile
 PROFILE_EPS = {"low": 1e-6, "default": 1e-10, "high": 1e-14}
@@ -109,6 +112,32 @@ _NO_BOX = (np.empty(0, dtype=np.int64), np.empty(0, dtype=np.int64), np.empty(0)
 #: the box's half-widths are at least this, relative to max fmax (a larger box only makes
 #: the Proposition-3 test more cautious; it keeps the box's barriers well conditioned)
 BOX_FLOOR = 1e-6
+#: the fast path's kernel per structure (:attr:`Grasp.structure`) where a fixed-size one
+#: exists; every other grasp takes :func:`kernels.barrier_solve`
+SPECIAL_KERNELS = {(HARD, HARD): TC.two_hard_solve}
+#: the pre-bound entry points of the fast path's kernels (:func:`bound_entry`)
+_ENTRIES: dict = {}
+
+
+def fast_kernel(grasp: Grasp):
+    """The compiled fast path for ``grasp``'s structure: :data:`SPECIAL_KERNELS` (two hard
+    contacts: the reduction in closed form) or the general :func:`kernels.barrier_solve`.
+    Both take and return the same (record, models, κ_rel, eps, max_iter, warm) → (code,
+    t, V, steps, κ̄, u)."""
+    return SPECIAL_KERNELS.get(grasp.structure, K.barrier_solve)
+
+
+def bound_entry(grasp: Grasp):
+    """:func:`fast_kernel`'s compiled entry point for a solve without a warm start, bound
+    once per kernel (:func:`gfobench.problems._jit.bound`): every Grasp's record and
+    models are read-only C-contiguous arrays (float64, int64), and the solver passes its
+    κ_rel and eps as floats and max_iter as an int, so the types never change."""
+    kernel = fast_kernel(grasp)
+    entry = _ENTRIES.get(kernel)
+    if entry is None:
+        entry = _ENTRIES[kernel] = bound(kernel, grasp.record, grasp.models, KAPPA_REL,
+                                         PROFILE_EPS["default"], 200, _NO_WARM)
+    return entry
 
 
 class BarrierNewton(Solver):
@@ -131,10 +160,11 @@ class BarrierNewton(Solver):
 
     def __init__(self, **options):
         super().__init__(**options)
-        self.kappa_rel = self.options["kappa_rel"]
+        # the types the pre-bound entry points take (:func:`bound_entry`)
+        self.kappa_rel = float(self.options["kappa_rel"])
         self.m = self.options["m"]
         self.max_reductions = self.options["max_reductions"]
-        self.max_iterations = self.options["max_iterations"]
+        self.max_iterations = int(self.options["max_iterations"])
         self.safety = self.options["safety"]
 
     @classmethod
@@ -150,9 +180,14 @@ class BarrierNewton(Solver):
                time_limit: float | None) -> Result:
         start = time.perf_counter()
         eps = PROFILE_EPS[settings]
-        warm = _warm(grasp, warm_start)
-        code, t, V, steps, kappa, u = K.barrier_solve(
-            grasp.record, grasp.models, self.kappa_rel, eps, self.max_iterations, warm)
+        if warm_start is None:
+            code, t, V, steps, kappa, u = bound_entry(grasp)(
+                grasp.record, grasp.models, self.kappa_rel, eps, self.max_iterations,
+                _NO_WARM)
+        else:
+            code, t, V, steps, kappa, u = fast_kernel(grasp)(
+                grasp.record, grasp.models, self.kappa_rel, eps, self.max_iterations,
+                _warm(grasp, warm_start))
         if code == K.OPTIMAL:
             return Result(self.id, grasp.name, "optimal", forces=t, objective=V,
                           iterations=steps, solve_time_s=time.perf_counter() - start,

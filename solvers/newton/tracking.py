@@ -35,6 +35,7 @@ import pandas as pd
 
 from gfobench.problems import Grasp
 from gfobench.problems import equilibrium as eq
+from gfobench.problems._jit import bound
 from gfobench.problems.cost import KAPPA_REL
 
 from ..frames import force_columns, force_rows
@@ -161,44 +162,100 @@ def track(grasp: Grasp, times, wrenches, law: str = "predictor", gain: float = 1
         raise ValueError(f"zeta_max must be ≥ 0, not {zeta_max!r}")
     _check_in_range(grasp, wrenches)
 
-    g = grasp
-    geo, GrT, wr, T, _, _ = K.prepare(g.with_wrench(wrenches[0]).record, g.models)
-    kappa = kappa_rel * float(np.min(g.fmin))
-    if start is None:
-        t, _ = K.start_point(geo, GrT, wr)
-        status, _, _, _ = K.minimize_from(t, kappa, PROFILE_EPS["default"], 200, geo, GrT, wr)
-        if status != K.CONVERGED:
-            raise ValueError(f"no optimum of V_κ̄ at wrenches[0] to start from ({status=})")
-    else:
-        t = np.array(start, dtype=float)
-        if t.shape != (g.size,):
-            raise ValueError(f"start must have shape ({g.size},), not {t.shape}")
-        K.project(t, GrT, wr, np.empty(GrT.shape[1]))
-
+    tracker = Tracker(grasp, wrenches[0], law=law, gain=gain, zeta_dt_max=zeta_max * dt,
+                      start=start, kappa_rel=kappa_rel)
     n_samples = len(times)
-    forces = np.empty((n_samples, len(t)))
+    forces = np.empty((n_samples, grasp.size))
     update_time = np.empty(n_samples)
     grad_norm = np.empty(n_samples)
     zeta = np.empty(n_samples)
-    scr = K.make_scratch()
-    work = K.make_work(g.n_contacts, len(t))
-    code = _LAW_CODES[law]
-    zeta_dt_max = zeta_max * dt
+    update = tracker.update
     clock = time.perf_counter
-    previous = wrenches[0]
     for k in range(n_samples):
         current = wrenches[k]
         begin = clock()
-        zeta_dt = TK.track_update(code, t, previous, current, gain, zeta_dt_max, kappa, geo,
-                                  GrT, T, scr, work)
+        forces[k] = update(current)
         update_time[k] = clock() - begin
-        forces[k] = t
-        grad_norm[k] = TK.reduced_gradient_norm(t, kappa, geo, GrT, scr, work)
-        zeta[k] = zeta_dt / dt
-        previous = current
+        grad_norm[k] = tracker.grad_norm()
+        zeta[k] = tracker.zeta_dt / dt
     margin, status = sample_flags(grasp, forces, wrenches)
     return Tracking(times=times, forces=forces, update_time_s=update_time, grad_norm=grad_norm,
                     zeta=zeta if law == "paper" else None, margin=margin, status=status)
+
+
+class Tracker:
+    """One tracking law on one grasp, for a control loop: ``t = tracker.update(w)`` once
+    per wrench sample (module docstring; :func:`track` runs it along a whole sequence).
+
+    The whole state (t, the previous wrench, the grasp's geometry and reduction, every
+    scratch array) lives in two flat arrays made once here, and each update is one call
+    of a compiled entry point bound once (:func:`gfobench.problems._jit.bound`) with
+    three arguments: no allocation, no numba dispatch by type.
+
+    Parameters
+    ----------
+    grasp : the grasp (its own wrench is ignored).
+    wrench : (6,) the first wrench w_0 [N, N·m], in range(G); also the previous wrench of
+        the first update.
+    law : ``"predictor"`` or ``"paper"``;  gain : λΔt > 0.
+    zeta_dt_max : the clamp of the paper's ζ times Δt (ζΔt ≤ zeta_dt_max; default 2).
+    start : (len(t),) the initial t (projected onto the equilibrium set of w_0); default
+        the minimizer of V_κ̄ at w_0.
+    kappa_rel : κ̄ / min fmin.
+
+    Attributes
+    ----------
+    t : (len(t),) the tracked forces, a view of the state that every update overwrites
+        [N, N·m];  zeta_dt : the last update's clamped ζΔt (NaN for the predictor).
+    """
+
+    def __init__(self, grasp: Grasp, wrench, law: str = "predictor", gain: float = 1.0,
+                 zeta_dt_max: float = 2.0, start: np.ndarray | None = None,
+                 kappa_rel: float = KAPPA_REL):
+        if law not in LAWS:
+            raise ValueError(f"law must be one of {LAWS}, not {law!r}")
+        w0 = np.array(wrench, dtype=float)
+        if w0.shape != (6,):
+            raise ValueError(f"wrench must have shape (6,), not {w0.shape}")
+        g = grasp
+        geo, GrT, wr, T, _, _ = K.prepare(g.with_wrench(w0).record, g.models)
+        kappa = kappa_rel * float(np.min(g.fmin))
+        if start is None:
+            t, _ = K.start_point(geo, GrT, wr)
+            status, _, _, _ = K.minimize_from(t, kappa, PROFILE_EPS["default"], 200, geo,
+                                              GrT, wr)
+            if status != K.CONVERGED:
+                raise ValueError(f"no optimum of V_κ̄ at the first wrench to start from "
+                                 f"({status=})")
+        else:
+            t = np.array(start, dtype=float)
+            if t.shape != (g.size,):
+                raise ValueError(f"start must have shape ({g.size},), not {t.shape}")
+            K.project(t, GrT, wr, np.empty(GrT.shape[1]))
+        self._F, self._I = TK.make_state(_LAW_CODES[law], float(gain), float(zeta_dt_max),
+                                         kappa, geo, GrT, T, t)
+        self.t = self._F[TK.F_T:TK.F_T + g.size]
+        self._F[TK.F_T + g.size:TK.F_T + g.size + 6] = w0
+        self._update = bound(TK.state_update, self._F, self._I, w0)
+        self._grad_norm = bound(TK.state_gradient_norm, self._F, self._I)
+        self.zeta_dt = float("nan")
+
+    def update(self, w: np.ndarray) -> np.ndarray:
+        """Step the law to the new wrench ``w`` (6,) [N, N·m] and return :attr:`t` (the
+        state's own array, overwritten by the next update: copy it to keep it).
+
+        ``w`` must be a float64 array of shape (6,), C-contiguous (a row of a (T, 6)
+        array is): the pre-bound entry reads its six numbers without a check of its
+        own, so anything else is refused here (ValueError)."""
+        if type(w) is not np.ndarray or w.shape != (6,) or not w.flags.c_contiguous \
+                or w.dtype != np.float64:
+            raise ValueError("w must be a C-contiguous float64 array of shape (6,)")
+        self.zeta_dt = self._update(self._F, self._I, w)
+        return self.t
+
+    def grad_norm(self) -> float:
+        """‖∂V_κ̄/∂y‖ at :attr:`t` [N⁻³]."""
+        return self._grad_norm(self._F, self._I)
 
 
 def sample_flags(grasp: Grasp, forces: np.ndarray, wrenches: np.ndarray

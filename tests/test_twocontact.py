@@ -1,0 +1,106 @@
+"""The two-hard-contact fast path (closed-form reduction) against the general path it
+replaces: same codes, same forces, on random two-finger grasps under loads inside
+range(G) (feasible and infeasible) and outside it; chosen automatically by the solver."""
+
+from __future__ import annotations
+
+import numpy as np
+from hypothesis import event, given, settings
+from hypothesis import strategies as st
+
+from gfobench.problems import Contact, Grasp, instances
+from gfobench.problems import equilibrium as eq
+from gfobench.problems.check import check
+from gfobench.solvers import get
+from gfobench.solvers.newton import kernels as K
+from gfobench.solvers.newton import solver as S
+from gfobench.solvers.newton import twocontact_kernels as TC
+
+NO_WARM = np.empty(0)
+
+
+def two_finger(seed: int, load: float, outside: bool) -> Grasp:
+    """Two hard contacts on a sphere, nearly antipodal, random μ, limits and weights,
+    under −G t₀ for a random t₀ of size ``load`` [N] (in range(G)) or, with
+    ``outside``, a random 6-vector wrench (outside range(G) almost surely)."""
+    rng = np.random.default_rng(seed)
+    radius = rng.uniform(0.02, 0.1)
+    d = rng.normal(size=3)
+    d /= np.linalg.norm(d)
+    e = -d + rng.normal(scale=0.2, size=3)
+    e /= np.linalg.norm(e)
+    contacts = [Contact(position=tuple(radius * u), normal=tuple(-u), model="hard",
+                        mu=float(rng.uniform(0.3, 1.2)), fmin=float(rng.uniform(0.5, 2.0)),
+                        fmax=float(rng.uniform(10.0, 30.0)),
+                        weights=tuple(rng.uniform(0.5, 2.0, 3)))
+                for u in (d, e)]
+    reference = tuple(rng.uniform(-0.02, 0.02, 3))
+    grasp = Grasp.from_contacts("two-finger", contacts, reference)
+    if outside:
+        wrench = load * rng.normal(size=6)
+    else:
+        t0 = rng.normal(size=6)
+        wrench = -grasp.G @ (load * t0 / np.linalg.norm(t0))
+    return grasp.with_wrench(wrench)
+
+
+@settings(max_examples=200, deadline=None)
+@given(seed=st.integers(0, 2**31), load=st.floats(0.0, 40.0), outside=st.booleans(),
+       profile=st.sampled_from(["default", "high"]))
+def test_the_closed_form_path_gives_the_general_answers(seed, load, outside, profile):
+    grasp = two_finger(seed, load, outside)
+    eps = S.PROFILE_EPS[profile]
+    args = (grasp.record, grasp.models, 1e-2, eps, 200, NO_WARM)
+    general = K.barrier_solve(*args)
+    special = TC.two_hard_solve(*args)
+    event({K.OPTIMAL: "optimal", K.OUTSIDE_RANGE: "outside range",
+           K.NOT_IN_OMEGA: "not in Ω (the procedure goes on)"}.get(general[0], "failed"))
+    assert special[0] == general[0]
+    if general[0] == K.OUTSIDE_RANGE:
+        return
+    scale = 1.0 + np.max(np.abs(general[1]))
+    assert np.max(np.abs(special[1] - general[1])) <= 1e-10 * scale
+    assert abs(special[2] - general[2]) <= 1e-10 * abs(general[2])
+
+
+@settings(max_examples=100, deadline=None)
+@given(seed=st.integers(0, 2**31), load=st.floats(0.0, 40.0))
+def test_the_closed_form_reduction_is_the_svd_reduction(seed, load):
+    """The same range residual, row space and particular solution as the SVD's."""
+    grasp = two_finger(seed, load, outside=seed % 2 == 1)
+    GrT, wr, t_p = np.empty((6, 5)), np.empty(5), np.empty(6)
+    ok, residual = TC.two_hard_reduction(grasp.positions, grasp.reference_point,
+                                         grasp.external_wrench, GrT, wr, t_p)
+    assert ok
+    rank, Gr, wr_svd, tp_svd, residual_svd, _, _ = eq.reduce_equilibrium(
+        grasp.G, grasp.external_wrench, grasp.scale)
+    assert rank == 5
+    assert abs(residual - residual_svd) <= 1e-12 * (1.0 + residual_svd)
+    assert np.allclose(GrT.T @ GrT, np.eye(5), atol=1e-14)
+    assert np.allclose(GrT @ GrT.T, Gr.T @ Gr, atol=1e-12)
+    if residual_svd <= eq.RANGE_TOL:
+        assert np.allclose(t_p, tp_svd, atol=1e-12 * (1.0 + np.max(np.abs(tp_svd))))
+        assert np.allclose(GrT.T @ t_p + wr, 0.0, atol=1e-12)
+
+
+def test_the_solver_picks_the_closed_form_for_two_hard_contacts_only():
+    twodisk = instances.build("twodisk-rest")
+    assert S.fast_kernel(twodisk) is TC.two_hard_solve
+    assert S.fast_kernel(instances.build("twodisk-soft")) is K.barrier_solve
+    result = get("barrier:newton").solve(twodisk)
+    assert result.status == "optimal" and check(twodisk, result.forces).passed
+
+
+def test_coincident_contacts_take_the_general_path():
+    grasp = two_finger(3, 1.0, outside=False)
+    positions = np.array([grasp.positions[0], grasp.positions[0]])
+    same = Grasp(name="coincident", positions=positions, normals=grasp.normals,
+                 models=grasp.models, mu=grasp.mu, fmin=grasp.fmin, fmax=grasp.fmax,
+                 weights=grasp.weights, torsion=grasp.torsion)
+    args = (same.record, same.models, 1e-2, 1e-10, 200, NO_WARM)
+    GrT, wr, t_p = np.empty((6, 5)), np.empty(5), np.empty(6)
+    assert not TC.two_hard_reduction(same.positions, same.reference_point,
+                                      same.external_wrench, GrT, wr, t_p)[0]
+    general, special = K.barrier_solve(*args), TC.two_hard_solve(*args)
+    assert special[0] == general[0]
+    assert np.array_equal(special[1], general[1])
