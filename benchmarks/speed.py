@@ -45,11 +45,11 @@ import time
 
 import numpy as np
 
-from gfobench.problems import instances
+from gfobench.problems import Grasp, instances
 from gfobench.problems.check import check
 from gfobench.solvers import available, get
 from gfobench.solvers.newton.batch import FIELDS, solve_arrays, solve_batch
-from gfobench.solvers.newton.tracking import track
+from gfobench.solvers.newton.tracking import Tracker, track
 
 SIZES = (2, 4, 8, 16, 32, 64, 128, 256)
 #: the infeasible members: sizes and load ratios
@@ -57,33 +57,64 @@ INFEASIBLE_SIZES = (16, 32, 64, 128, 256)
 INFEASIBLE_RATIOS = (1.01, 2.0)
 
 
+#: bytes summed between solves to evict the CPU's caches (larger than any L3 here)
+EVICT_BYTES = 32 * 2**20
+
+
+def evict_caches(buffer: np.ndarray) -> float:
+    """Touch every cache line of ``buffer`` (:data:`EVICT_BYTES`), which leaves the
+    caches holding it instead of the solver's code and data."""
+    return float(buffer.sum())
+
+
+def rebuilt(grasp: Grasp) -> Grasp:
+    """A new Grasp from ``grasp``'s arrays (what a caller holding arrays must do)."""
+    return Grasp(name=grasp.name, positions=grasp.positions, normals=grasp.normals,
+                 models=grasp.models, mu=grasp.mu, fmin=grasp.fmin, fmax=grasp.fmax,
+                 weights=grasp.weights, torsion=grasp.torsion,
+                 reference_point=grasp.reference_point,
+                 external_wrench=grasp.external_wrench)
+
+
 def side_by_side(build, repeats: int) -> dict:
-    """``barrier:newton`` beside Clarabel on fresh Grasps from ``build()``, in two regimes.
+    """``barrier:newton`` beside Clarabel on fresh Grasps from ``build()``, in four regimes.
 
-    * consecutive: ``repeats`` fresh Grasps solved one after another (the wall time of the
-      whole ``solve``), the issue's measure — nothing cached across grasps in software;
-      the CPU's caches hold the solver's code and data from the previous call;
-    * interleaved: each repeat one fresh Grasp through ``barrier:newton`` (timed the same
-      way), then ``barrier:clarabel`` and ``barrier:clarabel-direct`` (their own
-      ``Result.solve_time_s``), so the CPU's caches are cold for every solve.
+    Each is the wall time of the whole ``solve``, its median over ``repeats``:
 
-    Returns the medians [s] (``newton_s``, ``newton_cold_s``, and per Clarabel id, None
-    for a backend not installed or not ``optimal``) and ``barrier:newton``'s iterations.
+    * ``newton_s``: fresh Grasps (built before the clock starts) solved one after another,
+      the issue's measure — nothing cached across grasps in software; the CPU's caches
+      hold the solver's code and data from the previous call;
+    * ``newton_built_s``: the same with the Grasp built from its arrays inside the timed
+      call (:func:`rebuilt`), so that no work hides in construction;
+    * ``newton_evicted_s``: each solve right after :func:`evict_caches`;
+    * ``newton_cold_s`` (interleaved): each repeat one fresh Grasp through
+      ``barrier:newton``, then ``barrier:clarabel`` and ``barrier:clarabel-direct``
+      (their own ``Result.solve_time_s``), whose work leaves the caches cold.
+
+    Returns those medians [s], per Clarabel id its median (None for a backend not
+    installed or not ``optimal``) and ``barrier:newton``'s iterations.
     """
     newton = get("barrier:newton")
     others = {i: get(i) for i in ("barrier:clarabel", "barrier:clarabel-direct")
               if i in available()}
     for solver in (newton, *others.values()):
         solver.solve(build())
+    buffer = np.ones(EVICT_BYTES // 8)
 
-    def timed(grasp) -> tuple[float, int]:
+    def timed(grasp, make=None) -> tuple[float, int]:
         start = time.perf_counter()
-        result = newton.solve(grasp)
+        result = newton.solve(grasp if make is None else make(grasp))
         elapsed = time.perf_counter() - start
         assert result.status == "optimal", result.info
         return elapsed, result.iterations
 
     consecutive = [timed(build())[0] for _ in range(repeats)]
+    built = [timed(build(), rebuilt)[0] for _ in range(repeats)]
+    evicted = []
+    for _ in range(repeats):
+        grasp = build()
+        evict_caches(buffer)
+        evicted.append(timed(grasp)[0])
     cold, times = [], {i: [] for i in others}
     failed: set[str] = set()
     for _ in range(repeats):
@@ -97,6 +128,8 @@ def side_by_side(build, repeats: int) -> dict:
     medians = {i: float(np.median(times[i])) if i in times and i not in failed else None
                for i in ("barrier:clarabel", "barrier:clarabel-direct")}
     return medians | {"newton_s": float(np.median(consecutive)),
+                      "newton_built_s": float(np.median(built)),
+                      "newton_evicted_s": float(np.median(evicted)),
                       "newton_cold_s": float(np.median(cold)), "iterations": iterations}
 
 
@@ -126,16 +159,24 @@ def single_solves(repeats: int) -> list[dict]:
     rows = []
     for name, build, n in cases:
         measured = side_by_side(build, repeats)
-        ours, cold = measured["newton_s"], measured["newton_cold_s"]
+        ours = measured["newton_s"]
         iterations = measured["iterations"]
         clarabel = measured["barrier:clarabel"]
-        rows.append({"instance": name, "n": n, "newton_s": ours, "newton_cold_s": cold,
-                     "iterations": iterations, "per_step_s": ours / max(iterations, 1),
-                     "clarabel_s": clarabel,
-                     "clarabel_direct_s": measured["barrier:clarabel-direct"],
-                     "ratio": None if clarabel is None else clarabel / ours,
-                     "ratio_cold": None if clarabel is None else clarabel / cold})
+        row = {"instance": name, "n": n, "iterations": iterations,
+               "per_step_s": ours / max(iterations, 1), "clarabel_s": clarabel,
+               "clarabel_direct_s": measured["barrier:clarabel-direct"]}
+        for key, suffix, _ in REGIMES:
+            row[key] = measured[key]
+            row["ratio" + suffix] = None if clarabel is None else clarabel / measured[key]
+        rows.append(row)
     return rows
+
+
+#: the timed regimes of a single solve (:func:`side_by_side`): its key, the suffix of its
+#: ratio column and the report's label
+REGIMES = (("newton_s", "", "consecutive"), ("newton_built_s", "_built", "Grasp built"),
+           ("newton_evicted_s", "_evicted", "caches evicted"),
+           ("newton_cold_s", "_cold", "after Clarabel"))
 
 
 def infeasible_solves(repeats: int) -> list[dict]:
@@ -227,12 +268,29 @@ def osqp_update_time(grasp, wrenches: np.ndarray) -> float:
     return float(np.median(times))
 
 
+def tracker_update_time(grasp, wrenches: np.ndarray) -> float:
+    """Median time [s] of :meth:`Tracker.update` (the predictor) along ``wrenches``, as a
+    control loop calls it (the method bound once, one wrench row per call)."""
+    tracker = Tracker(grasp, wrenches[0])
+    update = tracker.update
+    clock = time.perf_counter
+    times = np.empty(len(wrenches))
+    for k in range(len(wrenches)):
+        w = wrenches[k]
+        start = clock()
+        update(w)
+        times[k] = clock() - start
+    return float(np.median(times))
+
+
 def tracking_times() -> dict:
-    """Median update times [s] of both laws and of OSQP along w1 at 1 ms."""
+    """Median update times [s] along w1 at 1 ms: :class:`Tracker` (the predictor), both
+    laws through :func:`track` (its own per-update clock) and OSQP's warm update."""
     grasp = instances.build("twodisk-rest")
     times, wrenches = instances.load_profile("w1", 0.001)
-    out = {law: float(np.median(track(grasp, times, wrenches, law=law).update_time_s))
-           for law in ("predictor", "paper")}
+    out = {"tracker": tracker_update_time(grasp, wrenches)}
+    out |= {law: float(np.median(track(grasp, times, wrenches, law=law).update_time_s))
+            for law in ("predictor", "paper")}
     out["osqp"] = osqp_update_time(grasp, wrenches)
     return out
 
@@ -280,41 +338,93 @@ def _ms(seconds: float | None) -> str:
     return "—" if seconds is None else f"{seconds * 1e3:9.3f}"
 
 
-def report(rows: list[dict], slope: float, tracking: dict, batch: dict,
-           infeasible: list[dict], infeasible_slope: dict) -> str:
-    """The figures as a plain-text table."""
-    lines = ["single solves [ms]          n  newton  iters  per step   clarabel   direct"
-             "   clarabel/newton   cold caches: newton  ratio"]
-    for r in rows:
-        ratio = "—" if r["ratio"] is None else f"{r['ratio']:8.1f}×"
-        cold = "—" if r["ratio_cold"] is None else f"{r['ratio_cold']:6.1f}×"
-        lines.append(f"{r['instance']:<24}{r['n']:>5}{_ms(r['newton_s'])}{r['iterations']:>6}"
+def _ratio(value: float | None, width: int = 7, digits: int = 1) -> str:
+    return "—".rjust(width) if value is None else f"{value:{width}.{digits}f}×"
+
+
+def single_lines(figures: dict) -> list[str]:
+    """The single-solve table: per instance the times [ms] of every regime with its ratio
+    to Clarabel's own solve_time, and the step slope."""
+    head = "".join(f"{label:>18}" for _, _, label in REGIMES)
+    lines = ["single solves [ms]          n iters  per step   clarabel    direct" + head
+             + "   (each: time, clarabel/time)"]
+    for r in figures["single"]:
+        cells = "".join(f"{_ms(r[key])}{_ratio(r['ratio' + suffix])} "
+                        for key, suffix, _ in REGIMES)
+        lines.append(f"{r['instance']:<24}{r['n']:>5}{r['iterations']:>6}"
                      f"{_ms(r['per_step_s'])}{_ms(r['clarabel_s'])}"
-                     f"{_ms(r['clarabel_direct_s'])}   {ratio}        "
-                     f"{_ms(r['newton_cold_s'])}  {cold}")
-    lines.append(f"time per Newton step: log-log slope {slope:.2f} (n = 16 … 256)")
-    lines.append("infeasible members [ms]         n  newton  direct  phase1  newton/direct"
-                 "  verdicts (newton, direct, phase1)")
-    for r in infeasible:
-        ratio = "—" if r["newton_over_direct"] is None else f"{r['newton_over_direct']:8.2f}×"
+                     f"{_ms(r['clarabel_direct_s'])} {cells}")
+    lines.append(f"time per Newton step: log-log slope {figures['step_slope']:.2f} "
+                 "(n = 16 … 256)")
+    return lines
+
+
+def infeasible_lines(figures: dict) -> list[str]:
+    """The infeasible members' table and the slopes."""
+    lines = ["infeasible members [ms]         n  newton  direct  phase1  newton/direct"
+             "  verdicts (newton, direct, phase1)"]
+    for r in figures["infeasible"]:
         verdicts = ", ".join("/".join(v) for v in r["verdicts"].values())
         lines.append(f"{r['instance']:<28}{r['n']:>5}{_ms(r['newton_s'])}"
-                     f"{_ms(r['clarabel_direct_s'])}{_ms(r['phase1_s'])}   {ratio}  "
-                     f"{verdicts}")
+                     f"{_ms(r['clarabel_direct_s'])}{_ms(r['phase1_s'])}   "
+                     f"{_ratio(r['newton_over_direct'], 8, 2)}  {verdicts}")
     lines.append("barrier:newton on infeasible members: log-log slope "
-                 + ", ".join(f"{s:.2f} (ratio {k})" for k, s in infeasible_slope.items())
+                 + ", ".join(f"{s:.2f} (ratio {k})"
+                             for k, s in figures["infeasible_slopes"].items())
                  + f" (n = {INFEASIBLE_SIZES[0]} … {INFEASIBLE_SIZES[-1]})")
-    lines.append(f"tracking update [µs]: predictor {tracking['predictor'] * 1e6:.1f}, paper "
-                 f"{tracking['paper'] * 1e6:.1f}; OSQP update+solve "
-                 f"{tracking['osqp'] * 1e6:.1f} (ratio "
-                 f"{tracking['osqp'] / tracking['predictor']:.1f}×)")
+    return lines
+
+
+def tracking_lines(figures: dict) -> list[str]:
+    """The tracking row: every update time beside OSQP's."""
+    tracking = figures["tracking"]
+    osqp = tracking["osqp"]
+    return ["tracking update [µs]: " + ", ".join(
+        f"{name} {tracking[name] * 1e6:.2f} ({osqp / tracking[name]:.1f}× faster than OSQP)"
+        for name in ("tracker", "predictor", "paper"))
+        + f"; OSQP update+solve {osqp * 1e6:.1f}"]
+
+
+def batch_lines(figures: dict) -> list[str]:
+    """The batch row."""
+    batch = figures["batch"]
     low, high = batch["grasps_per_s_range"]
-    lines.append(f"batch: {batch['count']} two-disk grasps, {batch['optimal']} optimal, "
-                 f"{batch['checker_passed']} pass the checker; median of "
-                 f"{batch['repeats']} calls: {batch['grasps_per_s']:,.0f} solves/s from "
-                 f"Grasps ({low:,.0f}–{high:,.0f}), {batch['arrays_per_s']:,.0f} from arrays; "
-                 f"inputs built by with_wrenches: {batch['loads_per_s']:,.0f} loads/s")
-    return "\n".join(lines)
+    return [f"batch: {batch['count']} two-disk grasps, {batch['optimal']} optimal, "
+            f"{batch['checker_passed']} pass the checker; median of "
+            f"{batch['repeats']} calls: {batch['grasps_per_s']:,.0f} solves/s from "
+            f"Grasps ({low:,.0f}–{high:,.0f}), {batch['arrays_per_s']:,.0f} from arrays; "
+            f"inputs built by with_wrenches: {batch['loads_per_s']:,.0f} loads/s"]
+
+
+def measure_single(args) -> dict:
+    rows = single_solves(args.repeats)
+    return {"single": rows, "step_slope": step_slope(rows)}
+
+
+def measure_infeasible(args) -> dict:
+    rows = infeasible_solves(args.infeasible_repeats)
+    return {"infeasible": rows, "infeasible_slopes": infeasible_slopes(rows)}
+
+
+def measure_tracking(args) -> dict:
+    return {"tracking": tracking_times()}
+
+
+def measure_batch(args) -> dict:
+    return {"batch": batch_rates(args.batch, args.batch_repeats)}
+
+
+#: the sections of a run, in order: (name, measure(args) → figures for the JSON, the
+#: report's lines(all figures)); a new row of the script is one more entry
+SECTIONS = (("single", measure_single, single_lines),
+            ("infeasible", measure_infeasible, infeasible_lines),
+            ("tracking", measure_tracking, tracking_lines),
+            ("batch", measure_batch, batch_lines))
+
+
+def report(figures: dict) -> str:
+    """The figures of every section as a plain-text table."""
+    return "\n".join(line for _, _, lines in SECTIONS for line in lines(figures))
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -325,18 +435,13 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--infeasible-repeats", type=int, default=5)
     parser.add_argument("--json", help="also write the figures to this file")
     args = parser.parse_args(argv)
-    rows = single_solves(args.repeats)
-    slope = step_slope(rows)
-    infeasible = infeasible_solves(args.infeasible_repeats)
-    infeasible_slope = infeasible_slopes(infeasible)
-    tracking = tracking_times()
-    batch = batch_rates(args.batch, args.batch_repeats)
-    print(report(rows, slope, tracking, batch, infeasible, infeasible_slope))
+    figures: dict = {}
+    for _, measure, _ in SECTIONS:
+        figures |= measure(args)
+    print(report(figures))
     if args.json:
         with open(args.json, "w") as handle:
-            json.dump({"single": rows, "step_slope": slope, "infeasible": infeasible,
-                       "infeasible_slopes": infeasible_slope, "tracking": tracking,
-                       "batch": batch}, handle, indent=2)
+            json.dump(figures, handle, indent=2)
 
 
 if __name__ == "__main__":

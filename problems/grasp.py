@@ -9,9 +9,10 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
-from functools import cached_property
+from functools import cache, cached_property
 
 import numpy as np
 
@@ -38,14 +39,16 @@ RECORD_FIELDS = (("positions", (3,), True), ("normals", (3,), True), ("mu", (), 
                  ("external_wrench", (6,), False))
 
 
+@cache
 def record_layout(n: int) -> tuple[tuple[str, int, tuple[int, ...]], ...]:
     """(field, start, shape) of every float field in the record of a grasp with n
-    contacts; the record's length is the last start plus the last size (13 n + 9)."""
+    contacts; the record's length is the last start plus the last size (13 n + 9).
+    Computed once per n (every Grasp's construction reads it)."""
     layout, start = [], 0
     for name, trailing, per_contact in RECORD_FIELDS:
         shape = ((n,) if per_contact else ()) + trailing
         layout.append((name, start, shape))
-        start += int(np.prod(shape))
+        start += math.prod(shape)
     return tuple(layout)
 
 
