@@ -32,6 +32,9 @@ from . import kernels as K
 
 #: contacts closer than this, relative to the grasp's length, take the general path
 COINCIDENT = 1e-6
+#: the floats of the Newton work of two hard contacts (m = 6), one allocation per solve
+#: (:func:`gfobench.solvers.newton.kernels.work_from`) instead of one per array
+WORK_SIZE = K.work_size(2, 6)
 
 
 @njit
@@ -136,6 +139,7 @@ def two_hard_solve(record, models, kappa_rel, eps, max_iter, warm):
     if residual > eq.RANGE_TOL:
         return K.OUTSIDE_RANGE, t, np.nan, 0, kappa, u
     geo = K.contact_geometry(models, normals, mu, fmin, fmax, weights, torsion)
+    work = K.work_from(np.zeros(WORK_SIZE), 2, 6)
     code, V, steps, kappa = K.reduced_core(geo, GrT, wr, kappa, eps, max_iter, warm, t,
-                                           K.make_scratch(), K.make_work(2, 6))
+                                           K.make_scratch(), work)
     return code, t, V, steps, kappa, u
