@@ -416,7 +416,9 @@ def test_the_speed_script_runs_and_reports_every_figure(tmp_path):
     assert [row["instance"] for row in figures["single"]][:3] == [
         "twodisk-rest", "twodisk-w1", "twodisk-w2"]
     assert all(row["ratio"] > 0 and row["ratio_cold"] > 0 and row["iterations"] > 0
+               and row["ratio_built"] > 0 and row["ratio_evicted"] > 0
                for row in figures["single"])
+    assert figures["tracking"]["tracker"] > 0 and figures["tracking"]["osqp"] > 0
     assert {row["n"] for row in figures["infeasible"]} == {16, 32, 64, 128, 256}
     assert all(row["verdicts"]["barrier:newton"] == ["infeasible"]
                for row in figures["infeasible"])

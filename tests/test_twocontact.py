@@ -104,3 +104,20 @@ def test_coincident_contacts_take_the_general_path():
     general, special = K.barrier_solve(*args), TC.two_hard_solve(*args)
     assert special[0] == general[0]
     assert np.array_equal(special[1], general[1])
+
+
+def test_every_grasp_has_the_argument_types_the_bound_entry_takes():
+    """The pre-bound entry converts its arguments by its signature without a check, so
+    every way of making a Grasp must give the same types (read-only C-contiguous
+    float64 record, int64 models)."""
+    import pickle
+
+    from numba import typeof
+
+    base = instances.build("twodisk-rest")
+    made = [base, base.with_wrench(np.ones(6)), *base.with_wrenches(np.ones((3, 6))),
+            pickle.loads(pickle.dumps(base)), two_finger(1, 2.0, outside=False)]
+    for grasp in made:
+        assert typeof(grasp.record) == typeof(base.record)
+        assert typeof(grasp.models) == typeof(base.models)
+        assert not grasp.record.flags.writeable and grasp.record.flags.c_contiguous
