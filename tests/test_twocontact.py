@@ -5,7 +5,7 @@ range(G) (feasible and infeasible) and outside it; chosen automatically by the s
 from __future__ import annotations
 
 import numpy as np
-from hypothesis import event, given, settings
+from hypothesis import event, example, given, settings
 from hypothesis import strategies as st
 
 from gfobench.problems import Contact, Grasp, instances
@@ -65,9 +65,13 @@ def test_the_closed_form_path_gives_the_general_answers(seed, load, outside, pro
 
 @settings(max_examples=100, deadline=None)
 @given(seed=st.integers(0, 2**31), load=st.floats(0.0, 40.0))
+@example(seed=1, load=1e-10)
 def test_the_closed_form_reduction_is_the_svd_reduction(seed, load):
-    """The same range residual, row space and particular solution as the SVD's."""
-    grasp = two_finger(seed, load, outside=seed % 2 == 1)
+    """The same range residual, row space and particular solution as the SVD's (the
+    latter for a wrench in range(G): a wrench outside it that passes the residual test,
+    such as a tiny one, has no exact particular solution to agree on)."""
+    outside = seed % 2 == 1
+    grasp = two_finger(seed, load, outside)
     GrT, wr, t_p = np.empty((6, 5)), np.empty(5), np.empty(6)
     ok, residual = TC.two_hard_reduction(grasp.positions, grasp.reference_point,
                                          grasp.external_wrench, GrT, wr, t_p)
@@ -78,7 +82,7 @@ def test_the_closed_form_reduction_is_the_svd_reduction(seed, load):
     assert abs(residual - residual_svd) <= 1e-12 * (1.0 + residual_svd)
     assert np.allclose(GrT.T @ GrT, np.eye(5), atol=1e-14)
     assert np.allclose(GrT @ GrT.T, Gr.T @ Gr, atol=1e-12)
-    if residual_svd <= eq.RANGE_TOL:
+    if not outside:
         assert np.allclose(t_p, tp_svd, atol=1e-12 * (1.0 + np.max(np.abs(tp_svd))))
         assert np.allclose(GrT.T @ t_p + wr, 0.0, atol=1e-12)
 
