@@ -9,9 +9,10 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
-from functools import cached_property
+from functools import cache, cached_property
 
 import numpy as np
 
@@ -38,14 +39,16 @@ RECORD_FIELDS = (("positions", (3,), True), ("normals", (3,), True), ("mu", (), 
                  ("external_wrench", (6,), False))
 
 
+@cache
 def record_layout(n: int) -> tuple[tuple[str, int, tuple[int, ...]], ...]:
     """(field, start, shape) of every float field in the record of a grasp with n
-    contacts; the record's length is the last start plus the last size (13 n + 9)."""
+    contacts; the record's length is the last start plus the last size (13 n + 9).
+    Computed once per n (every Grasp's construction reads it)."""
     layout, start = [], 0
     for name, trailing, per_contact in RECORD_FIELDS:
         shape = ((n,) if per_contact else ()) + trailing
         layout.append((name, start, shape))
-        start += int(np.prod(shape))
+        start += math.prod(shape)
     return tuple(layout)
 
 
@@ -262,6 +265,13 @@ class Grasp:
     def model_names(self) -> set[str]:
         """The contact models present in the grasp."""
         return {MODELS[int(c)] for c in np.unique(self.models)}
+
+    @cached_property
+    def structure(self) -> tuple[int, ...]:
+        """The contact model codes as a tuple, computed once per grasp (shared by
+        :meth:`with_wrenches`): the key of what is chosen per structure, such as a
+        solver's compiled fast path."""
+        return tuple(self.models.tolist())
 
     @cached_property
     def offsets(self) -> np.ndarray:

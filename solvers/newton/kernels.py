@@ -22,6 +22,7 @@ from .layout_kernels import (
     ARMIJO,
     BAD_START,
     CONVERGED,
+    GEO_FMIN,
     GEO_MODELS,
     GEO_OFFSETS,
     GEO_WEIGHTS,
@@ -320,6 +321,16 @@ def barrier_core(positions, normals, models, mu, fmin, fmax, weights, torsion,
         return OUTSIDE_RANGE, np.nan, 0, kappa
     geo = contact_geometry(models, normals, mu, fmin, fmax, weights, torsion)
     GrT = np.ascontiguousarray(Gr.T)
+    return reduced_core(geo, GrT, wr, kappa, eps, max_iter, warm, t_out, scr, work)
+
+
+@njit
+def reduced_core(geo, GrT, wr, kappa, eps, max_iter, warm, t_out, scr, work):
+    """:func:`barrier_core` after the reduction (GrT, wr of any orthonormal basis of the
+    row space of G, w ∈ range(G)): the start, Newton on V_κ at κ = κ̄ and the
+    Proposition 2 test. Returns (code, V, steps, κ̄) as :func:`barrier_core`; t_out (m,)
+    holds the forces."""
+    fmin = geo[GEO_FMIN]
     t = t_out
     c = work[W_C]
     if warm.shape[0] == t.shape[0]:
