@@ -116,8 +116,11 @@ def _relative(x: pd.Series, ref: pd.Series) -> pd.Series:
 
 
 #: the formulations whose solvers on interior-point backends (the classes' ``must_agree``
-#: fact) must agree with the certified reference; the others are measured and reported
-REQUIRED_FORMULATIONS = ("barrier", "margin")
+#: fact: Clarabel, through CVXPY or its own API, and Ipopt) must agree with the certified
+#: reference; the others are measured and reported (docs/solvers.md, "Which solvers must
+#: agree")
+REQUIRED_FORMULATIONS = ("barrier", "margin", "minmax-normal", "minmax-force",
+                         "total-normal", "min-norm", "lmi-margin", "lmi-logdet")
 #: solvers exempt at a settings level: the conic barrier forms through Clarabel cannot reach
 #: ``high`` in double precision (their measured gaps are in docs/solvers.md)
 EXEMPT = {"high": ("barrier:clarabel", "barrier:clarabel-direct")}

@@ -51,7 +51,7 @@ ROUNDING = 256 * np.finfo(float).eps
 ACTIVE_TOLS = (1e-10, 1e-8, 1e-6)
 
 
-def _fsum_dot(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
+def fsum_dot(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
     """(aᵀb summed accurately, an upper bound on its rounding error)."""
     products = np.asarray(a, dtype=float) * np.asarray(b, dtype=float)
     return math.fsum(products), ROUNDING * math.fsum(np.abs(products))
@@ -80,8 +80,8 @@ def qp_dual_bound(grasp: Grasp, C: sp.spmatrix, g: np.ndarray, nu: np.ndarray,
     mu = np.maximum(np.asarray(mu, dtype=float), 0.0)
     r, slack = _residual(grasp, C, nu, mu)
     norm = float(np.linalg.norm(r)) * (1 + ROUNDING) + float(np.linalg.norm(slack))
-    linear, err1 = _fsum_dot(nu, grasp.equilibrium.wr)
-    constant, err2 = _fsum_dot(mu, g)
+    linear, err1 = fsum_dot(nu, grasp.equilibrium.wr)
+    constant, err2 = fsum_dot(mu, g)
     return -0.5 * norm**2 * (1 + ROUNDING) + linear + constant - err1 - err2
 
 
@@ -136,8 +136,8 @@ def lp_dual_bound(grasp: Grasp, C: sp.spmatrix, g: np.ndarray, nu: np.ndarray,
          + float(np.linalg.norm(slack[o[i]:o[i + 1]]))) * float(radius[i])
         for i in range(grasp.n_contacts)
     )
-    linear, err1 = _fsum_dot(nu, grasp.equilibrium.wr)
-    constant, err2 = _fsum_dot(mu, g)
+    linear, err1 = fsum_dot(nu, grasp.equilibrium.wr)
+    constant, err2 = fsum_dot(mu, g)
     total = math.fsum(mu)
     cap = max(0.0, 1.0 - total + ROUNDING * total) * margin_cap(grasp)
     U = -linear - constant + spread * (1 + ROUNDING) + cap + err1 + err2

@@ -35,6 +35,7 @@ reference is listed in the report and no answer is judged against it.
 
 from __future__ import annotations
 
+import itertools
 import json
 
 import numpy as np
@@ -45,6 +46,7 @@ from gfobench.problems.check import (
     PROFILE_TOL,
     barrier_bound,
     check,
+    convexity_bound,
     dense_hessian,
     kernel_basis,
     margin_upper_bound,
@@ -53,12 +55,18 @@ from gfobench.problems.evaluate import barrier_cost
 
 #: the settings the references are solved at
 SETTINGS = "high"
-#: formulation → its two methods
+#: the exact-cone objectives certified by conic duality (:mod:`.conic_bounds`)
+CONIC_OBJECTIVES = ("minmax-normal", "minmax-force", "total-normal", "min-norm")
+#: formulation → its two methods (a third is solved when one of the first two reaches no
+#: conclusion)
 METHODS = {
     "barrier": ("barrier:newton", "barrier:ipopt"),
     "margin": ("margin:clarabel-direct", "margin:ipopt"),
     "pyramid-lp": ("pyramid-lp:highs", "pyramid-lp:clarabel"),
     "pyramid-qp": ("pyramid-qp:quadprog", "pyramid-qp:daqp"),
+    **{f: (f"{f}:clarabel-direct", f"{f}:clarabel", f"{f}:ecos") for f in CONIC_OBJECTIVES},
+    "lmi-margin": ("margin:clarabel-direct", "margin:ipopt"),
+    "lmi-logdet": ("lmi-logdet:clarabel", "barrier:newton"),
 }
 #: the two methods' objectives must agree to this (relative)
 METHODS_TOL = 1e-8
@@ -67,6 +75,9 @@ CERTIFY_TOL = 5e-10
 #: Clarabel's tolerances (every one the profiles set) tried for the margin reference's
 #: duals, strictest first; the one whose multipliers prove the smallest gap is kept
 CLARABEL_TOLS = (1e-12, 1e-11, 1e-10)
+#: the same for the exact-cone objectives' references, which reach ``Solved`` at fewer of
+#: the strictest tolerances
+OBJECTIVE_TOLS = (1e-12, 3e-12, 1e-11, 3e-11, 1e-10)
 #: the pyramids' facets in the reference methods (their default ``inner`` rows, m = 8)
 PYRAMID_FACETS = 8
 #: the statuses a reference is judged against (``agreed``: pyramid references of runs made
@@ -76,17 +87,33 @@ COLUMNS = ["instance", "formulation", "status", "objective", "bound", "method_ga
            "methods", "equilibrium_residual", "reason", "forces"]
 
 
-def polish(grasp: Grasp, forces: np.ndarray, iterations: int = 30) -> np.ndarray:
-    """Dense Newton on ker G from interior forces t: t + Z y minimizing V_0, with a
-    backtracking line search that keeps V_0 finite and decreasing. Returns the best t."""
-    t = np.asarray(forces, dtype=float).copy()
+def barrier_terms(grasp: Grasp, t: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+    """(V_0, ∇V_0 (len(t),), ∇²V_0 (len(t), len(t))) at forces t (+∞ outside)."""
     V, g, blocks = barrier_cost(grasp, t, 0.0)
+    return float(V), g, dense_hessian(grasp, blocks) if np.isfinite(V) else None
+
+
+def log_det_terms(grasp: Grasp, t: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+    """(cost, gradient, Hessian) of ``lmi-logdet``'s −Σ log det M_k at forces t."""
+    from gfobench.problems.conic import conic_constraints
+    from gfobench.solvers.objectives import log_det_terms as terms
+
+    return terms(conic_constraints(grasp, margin=None), t)
+
+
+def polish(grasp: Grasp, forces: np.ndarray, iterations: int = 30,
+           terms=barrier_terms) -> np.ndarray:
+    """Dense Newton on ker G from interior forces t: t + Z y minimizing the convex cost of
+    ``terms`` (:func:`barrier_terms`: V_0; :func:`log_det_terms`), with a backtracking
+    line search that keeps the cost finite and decreasing. Returns the best t."""
+    t = np.asarray(forces, dtype=float).copy()
+    V, g, H = terms(grasp, t)
     if not np.isfinite(V):
         return t
     Z = kernel_basis(grasp)
     for _ in range(iterations):
         r = Z.T @ g
-        Hr = Z.T @ dense_hessian(grasp, blocks) @ Z
+        Hr = Z.T @ H @ Z
         try:
             step = Z @ np.linalg.solve(Hr, -r)
         except np.linalg.LinAlgError:
@@ -96,10 +123,10 @@ def polish(grasp: Grasp, forces: np.ndarray, iterations: int = 30) -> np.ndarray
         alpha, improved = 1.0, False
         while alpha > 1e-12:
             trial = t + alpha * step
-            Vt, gt, bt = barrier_cost(grasp, trial, 0.0)
+            Vt, gt, Ht = terms(grasp, trial)
             if np.isfinite(Vt) and Vt <= V:
                 improved = Vt < V or alpha == 1.0
-                t, V, g, blocks = trial, Vt, gt, bt
+                t, V, g, H = trial, Vt, gt, Ht
                 break
             alpha *= 0.5
         if not improved:
@@ -107,27 +134,40 @@ def polish(grasp: Grasp, forces: np.ndarray, iterations: int = 30) -> np.ndarray
     return t
 
 
-def _margin_clarabel(grasp: Grasp, tol: float):
-    """(forces, multipliers) of the margin SOCP by Clarabel with every tolerance the
-    profiles set at ``tol``, or (None, None) unless it reports ``Solved``."""
+def _clarabel(P: sp.spmatrix, q: np.ndarray, data, tol: float,
+              accept: tuple[str, ...] = ("Solved",), row_scale: float = 1.0):
+    """(x, z) of Clarabel's ``min ½xᵀPx + qᵀx`` on conic ``data`` with every tolerance
+    the profiles set at ``tol``, or None unless its status is one of ``accept``; with
+    ``row_scale`` F Clarabel solves the rows (b − A x)/F ∈ K (the same set) and z is
+    returned for the rows as given (divided by F)."""
     import clarabel
 
-    from gfobench.problems.conic import certificate_from_duals, conic_constraints
     from gfobench.solvers import profiles
 
-    data = conic_constraints(grasp, margin="shared")
-    q = np.zeros(data.n_var)
-    q[data.n_t] = -1.0
     settings = clarabel.DefaultSettings()
     settings.verbose = False
     for option in profiles.tolerances("clarabel", SETTINGS):
         setattr(settings, option, tol)
-    solution = clarabel.DefaultSolver(sp.csc_matrix((data.n_var, data.n_var)), q, data.A,
-                                      data.b, data.clarabel_cones(), settings).solve()
-    if str(solution.status) != "Solved":
+    solution = clarabel.DefaultSolver(sp.csc_matrix(P), q, sp.csc_matrix(data.A / row_scale),
+                                      data.b / row_scale, data.clarabel_cones(),
+                                      settings).solve()
+    if str(solution.status) not in accept:
+        return None
+    return np.asarray(solution.x), np.asarray(solution.z) / row_scale
+
+
+def _margin_clarabel(grasp: Grasp, tol: float):
+    """(forces, multipliers) of the margin SOCP by Clarabel with every tolerance the
+    profiles set at ``tol``, or (None, None) unless it reports ``Solved``."""
+    from gfobench.problems.conic import certificate_from_duals, conic_constraints
+
+    data = conic_constraints(grasp, margin="shared")
+    q = np.zeros(data.n_var)
+    q[data.n_t] = -1.0
+    solved = _clarabel(sp.csc_matrix((data.n_var, data.n_var)), q, data, tol)
+    if solved is None:
         return None, None
-    return (np.asarray(solution.x)[: data.n_t],
-            certificate_from_duals(data, np.asarray(solution.z)))
+    return solved[0][: data.n_t], certificate_from_duals(data, solved[1])
 
 
 def _margin_certified(grasp: Grasp, fallback: np.ndarray) -> tuple[np.ndarray, float, float]:
@@ -147,6 +187,38 @@ def _margin_certified(grasp: Grasp, fallback: np.ndarray) -> tuple[np.ndarray, f
         upper = margin_upper_bound(grasp, multipliers)
         if relative_gap(upper, value, "margin") < relative_gap(best[2], best[1], "margin"):
             best = (t, value, upper)
+    return best
+
+
+def _conic_certified(grasp: Grasp, formulation: str,
+                     fallback: np.ndarray) -> tuple[np.ndarray, float, float]:
+    """(forces, the formulation's objective at them, the proven lower bound on its
+    optimum, :func:`gfobench.benchmarks.conic_bounds.dual_lower_bound`) of an exact-cone
+    objective: the best proven gap over Clarabel solves at :data:`OBJECTIVE_TOLS`, each on
+    the rows as built and divided by max fmax (the twojaw grips' 1000 N limits against
+    forces of 25–100 N), ``Solved`` or ``AlmostSolved`` (``fallback`` forces and a bound
+    of −∞ when none passes the checker)."""
+    from gfobench.solvers.clarabel_objectives import objective_problem
+    from gfobench.solvers.objectives import objective_value
+
+    from .conic_bounds import dual_lower_bound
+    from .metrics import relative_gap
+
+    best = (fallback, objective_value(formulation, grasp, fallback), float("-inf"))
+    if not grasp.equilibrium.in_range:
+        return best
+    P, q, data = objective_problem(grasp, formulation)
+    for tol, scale in itertools.product(OBJECTIVE_TOLS, (1.0, float(np.max(grasp.fmax)))):
+        # the bound holds for any (x, z): "almost" solves count too
+        solved = _clarabel(P, q, data, tol, ("Solved", "AlmostSolved"), scale)
+        if solved is None or not check(grasp, solved[0][: data.n_t], tol=SETTINGS).passed:
+            continue
+        t = solved[0][: data.n_t]
+        value = objective_value(formulation, grasp, t)
+        lower = dual_lower_bound(grasp, data, P, q, solved[0], solved[1])
+        if relative_gap(lower, value, formulation) < relative_gap(best[2], best[1],
+                                                                 formulation):
+            best = (t, value, lower)
     return best
 
 
@@ -189,20 +261,27 @@ def reference(grasp: Grasp, formulation: str, time_limit: float | None = None) -
 
     from .metrics import MAXIMIZE, relative_gap
 
-    names = [m for m in METHODS[formulation] if installed(m)]
-    results = {m: get(m).solve(grasp, SETTINGS, time_limit=time_limit) for m in names
-               if get(m).supports(grasp)}
+    if formulation == "lmi-margin":  # the same s* as the margin problem's
+        return {**reference(grasp, "margin", time_limit), "formulation": formulation}
+    results = {}
+    for m in METHODS[formulation]:  # in order, until two reach a conclusion
+        if installed(m) and get(m).supports(grasp) and sum(
+                r.status in ("optimal", "infeasible") for r in results.values()) < 2:
+            results[m] = get(m).solve(grasp, SETTINGS, time_limit=time_limit)
+    results = {m: r for m, r in results.items() if r.status in ("optimal", "infeasible")} \
+        if len(results) > 2 else results
     described = "; ".join(f"{m}={r.status}" + (f" {r.objective:.17g}" if r.objective is not
                                                None and r.status == "optimal" else "")
                           for m, r in results.items())
     statuses = {r.status for r in results.values()}
     if len(results) < 2:
         return _row(grasp, formulation, "uncertain", methods=described,
-                    reason="fewer than two methods could solve it")
+                    reason="fewer than two methods reached a conclusion")
     if statuses == {"infeasible"}:
         return _row(grasp, formulation, "infeasible", methods=described)
+    judged = "default" if formulation in CONIC_OBJECTIVES else SETTINGS
     passing = {m: r for m, r in results.items() if r.status == "optimal"
-               and check(grasp, r.forces, tol=SETTINGS).passed}
+               and check(grasp, r.forces, tol=judged).passed}
     if len(passing) < 2:
         return _row(grasp, formulation, "uncertain", methods=described,
                     reason="the methods do not both give checker-passing optima")
@@ -218,6 +297,16 @@ def reference(grasp: Grasp, formulation: str, time_limit: float | None = None) -
     elif formulation == "margin":
         t, value, upper = _margin_certified(grasp, best.forces)
         proven = relative_gap(upper, value, formulation)
+    elif formulation in CONIC_OBJECTIVES:
+        t, value, lower = _conic_certified(grasp, formulation, best.forces)
+        proven = relative_gap(lower, value, formulation)
+    elif formulation == "lmi-logdet":  # both starts polished on the log-det cost
+        polished = [polish(grasp, r.forces, terms=log_det_terms) for r in passing.values()]
+        bounds = [convexity_bound(grasp, p, *log_det_terms(grasp, p)) for p in polished]
+        gap = relative_gap(bounds[0].value, bounds[1].value, formulation)
+        k = int(np.argmin([b.bound for b in bounds]))
+        t, value = polished[k], bounds[k].value
+        proven = bounds[k].bound / abs(value)
     else:  # the pyramids: a Lagrange bound from multipliers fitted to the forces
         t, value = best.forces, float(best.objective)
         proven = relative_gap(pyramid_bound(grasp, formulation, t, value), value, formulation)

@@ -247,10 +247,19 @@ def barrier_bound(grasp: Grasp, forces: np.ndarray) -> BarrierBound:
     V, g, blocks = barrier_cost(grasp, t, 0.0)
     if not np.isfinite(V):
         return BarrierBound(float(V), float("inf"), float("nan"), float("inf"))
+    return convexity_bound(grasp, t, float(V), g, dense_hessian(grasp, blocks))
+
+
+def convexity_bound(grasp: Grasp, t: np.ndarray, value: float, gradient: np.ndarray,
+                    hessian: np.ndarray) -> BarrierBound:
+    """The bound of :func:`barrier_bound` for any convex cost, finite and smooth on the
+    interior of the feasible set: its ``value`` at t (len(t),), its ``gradient`` (len(t),)
+    and ``hessian`` (len(t), len(t)) there give Σ_i ‖(P g)_i‖ · (R_i + ‖t_i‖) ≥ f(t) − f*
+    and the decrement (the same convexity argument; used for ``lmi-logdet`` too)."""
     Z = kernel_basis(grasp)
-    r = Z.T @ g
+    r = Z.T @ gradient
     Pg = Z @ r
-    Hr = Z.T @ dense_hessian(grasp, blocks) @ Z
+    Hr = Z.T @ hessian @ Z
     try:
         decrement = 0.5 * float(r @ np.linalg.solve(Hr, r)) if len(r) else 0.0
     except np.linalg.LinAlgError:
@@ -260,7 +269,7 @@ def barrier_bound(grasp: Grasp, forces: np.ndarray) -> BarrierBound:
     for i in range(grasp.n_contacts):
         part = slice(grasp.offsets[i], grasp.offsets[i + 1])
         bound += float(np.linalg.norm(Pg[part])) * (R[i] + float(np.linalg.norm(t[part])))
-    return BarrierBound(float(V), float(np.linalg.norm(Pg)), decrement, bound)
+    return BarrierBound(value, float(np.linalg.norm(Pg)), decrement, bound)
 
 
 def margin_upper_bound(grasp: Grasp, multipliers: Certificate) -> float:

@@ -22,25 +22,38 @@ import numpy as np
 import scipy.sparse as sp
 
 from gfobench.problems import Grasp
-from gfobench.problems.conic import conic_constraints, normal_force_weights
+from gfobench.problems.conic import ConicData, conic_constraints, normal_force_weights
 
 from . import objectives
 from .base import Result
 from .clarabel_direct import _ClarabelSolver
 
+#: formulation → the bound variable τ its conic data needs (None: no τ)
+BOUNDS = {"minmax-normal": "normal", "minmax-force": "force", "total-normal": None,
+          "min-norm": None}
+
+
+def objective_problem(grasp: Grasp, formulation: str) -> tuple[sp.csc_matrix, np.ndarray,
+                                                               ConicData]:
+    """(P, q, data): Clarabel's ``min ½xᵀPx + qᵀx`` of ``formulation`` (a key of
+    :data:`BOUNDS`) on the conic data with σ_ij(t) ≤ 0, no margin variable and the
+    formulation's bound variable τ; P (n_var, n_var), q (n_var,)."""
+    data = conic_constraints(grasp, margin=None, bound=BOUNDS[formulation])
+    n = data.n_var
+    P = sp.identity(n, format="csc") if formulation == "min-norm" else sp.csc_matrix((n, n))
+    q = np.zeros(n)
+    if formulation == "total-normal":
+        q[: data.n_t] = normal_force_weights(grasp)
+    elif data.bound_column >= 0:
+        q[data.bound_column] = 1.0
+    return P, q, data
+
 
 class _ClarabelObjective(_ClarabelSolver):
-    """σ_ij(t) ≤ 0 on exact cones; subclasses set ``bound`` and the cost."""
-
-    bound: str | None = None
-
-    def _cost(self, grasp: Grasp, n_var: int, n_t: int,
-              bound_column: int) -> tuple[sp.csc_matrix, np.ndarray]:
-        raise NotImplementedError
+    """σ_ij(t) ≤ 0 on exact cones, the cost of :func:`objective_problem`."""
 
     def _problem(self, grasp: Grasp):
-        data = conic_constraints(grasp, margin=None, bound=self.bound)
-        P, q = self._cost(grasp, data.n_var, data.n_t, data.bound_column)
+        P, q, data = objective_problem(grasp, self.formulation)
         return P, q, data.A, data.b.copy(), data.clarabel_cones(), data, 1.0
 
     def _solve(self, grasp, settings, warm_start, time_limit) -> Result:
@@ -48,30 +61,16 @@ class _ClarabelObjective(_ClarabelSolver):
         return objectives.at_forces(result, grasp)
 
 
-def _bound_cost(n_var: int, bound_column: int) -> tuple[sp.csc_matrix, np.ndarray]:
-    q = np.zeros(n_var)
-    q[bound_column] = 1.0
-    return sp.csc_matrix((n_var, n_var)), q
-
-
 class ClarabelMinmaxNormal(_ClarabelObjective):
     """``minmax-normal:clarabel-direct``: min max_i n_i·p_i."""
 
     formulation = "minmax-normal"
-    bound = "normal"
-
-    def _cost(self, grasp, n_var, n_t, bound_column):
-        return _bound_cost(n_var, bound_column)
 
 
 class ClarabelMinmaxForce(_ClarabelObjective):
     """``minmax-force:clarabel-direct``: min max_i ‖p_i‖."""
 
     formulation = "minmax-force"
-    bound = "force"
-
-    def _cost(self, grasp, n_var, n_t, bound_column):
-        return _bound_cost(n_var, bound_column)
 
 
 class ClarabelTotalNormal(_ClarabelObjective):
@@ -79,14 +78,8 @@ class ClarabelTotalNormal(_ClarabelObjective):
 
     formulation = "total-normal"
 
-    def _cost(self, grasp, n_var, n_t, bound_column):
-        return sp.csc_matrix((n_var, n_var)), normal_force_weights(grasp)
-
 
 class ClarabelMinNorm(_ClarabelObjective):
     """``min-norm:clarabel-direct``: min ½‖t‖²."""
 
     formulation = "min-norm"
-
-    def _cost(self, grasp, n_var, n_t, bound_column):
-        return sp.identity(n_var, format="csc"), np.zeros(n_var)

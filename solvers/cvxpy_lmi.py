@@ -28,9 +28,13 @@ cost at the forces. Without it SCS needs 10–30 times the iterations (``twojaw-
 2,675 against over 80,000, "inaccurate").
 
 Statuses as the other CVXPY solvers (:mod:`gfobench.solvers.cvxpy_socp`): ``lmi-margin``
-s* ≤ 0 is ``infeasible``; a problem without an interior point is ``infeasible`` (or
-``failed``) for ``lmi-logdet``. Certificates come from the margin problem solved by
-``margin:<backend>`` (:func:`objectives.certify`): PSD duals are not mapped.
+s* ≤ 0 is ``infeasible``; a problem without an interior point is ``infeasible`` for
+``lmi-logdet``: its cost has no minimizer there, and an interior-point backend ends such a
+solve "almost infeasible" (Clarabel's ``AlmostPrimalInfeasible`` on every infeasible
+load), so a ``failed`` log-det solve is decided by the margin problem
+(:func:`objectives.certify` with ``decide_failed``; it stays ``failed`` when s* > 0).
+Certificates come from the margin problem solved by ``margin:<backend>``: PSD duals are
+not mapped.
 """
 
 from __future__ import annotations
@@ -141,3 +145,4 @@ class CvxpyLmiLogdet(_CvxpyLmi):
     formulation = "lmi-logdet"
     margin = None
     logdet = True
+    decide_failed = True

@@ -38,13 +38,16 @@ class _CvxpyObjective(_CvxpySolver):
     def _objective_scale(self, grasp: Grasp) -> float:
         return 1.0
 
+    #: whether a ``failed`` solve is decided by the margin problem (``lmi-logdet``)
+    decide_failed = False
+
     def _certificate(self, model: CvxpyModel):
         return None  # certified by the margin problem (objectives.certify)
 
     def _solve(self, grasp, settings, warm_start, time_limit) -> Result:
         result = super()._solve(grasp, settings, warm_start, time_limit)
         result = objectives.certify(result, grasp, f"margin:{self.backend}", settings,
-                                    time_limit)
+                                    time_limit, self.decide_failed)
         return objectives.at_forces(result, grasp)
 
 

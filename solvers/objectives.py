@@ -69,24 +69,58 @@ def log_det_cost(data: ConicData, t: np.ndarray) -> float:
 
     A second-order cone block z = (h, v) ∈ R^k has the arrow matrix [[h, vᵀ], [v, h I]]
     with det = h^(k−2) (h² − ‖v‖²); a non-negative row z is the 1×1 matrix z."""
-    z = data.b - data.A @ np.r_[np.asarray(t, dtype=float), np.zeros(data.n_var - data.n_t)]
+    return log_det_terms(data, t, derivatives=False)[0]
+
+
+def log_det_terms(data: ConicData, t: np.ndarray, derivatives: bool = True
+                  ) -> tuple[float, np.ndarray | None, np.ndarray | None]:
+    """(cost, gradient (len(t),), Hessian (len(t), len(t))) of :func:`log_det_cost` at t.
+
+    With z = b − A t, a block's gradient in z is −(k−2)/h − 2h/g for h and 2v/g for v
+    (g = h² − ‖v‖²), its Hessian [[(k−2)/h² − 2/g + 4h²/g², −4h vᵀ/g²],
+    [−4h v/g², 2I/g + 4vvᵀ/g²]]; a row's −log z has 1/z² (the chain rule: ∇ = −Aᵀ∇_z,
+    ∇² = Aᵀ∇²_z A). +∞ and None outside the interior or without ``derivatives``.
+    """
+    x = np.zeros(data.n_var)
+    x[: data.n_t] = np.asarray(t, dtype=float)
+    z = data.b - data.A @ x
     total, row = 0.0, 0
+    grad_z = np.zeros_like(z)
+    hess_z = [] if derivatives else None
     for kind, dim in data.cones:
         block = z[row : row + dim]
+        rows = slice(row, row + dim)
         row += dim
         if kind == "zero":
             continue
         if kind == "nonneg":
             if np.any(block <= 0):
-                return float("inf")
+                return float("inf"), None, None
             total -= float(np.sum(np.log(block)))
+            grad_z[rows] = -1.0 / block
+            if hess_z is not None:
+                hess_z.append((rows, np.diag(1.0 / block**2)))
             continue
         h, v = block[0], block[1:]
         gap = h * h - float(v @ v)
         if h <= 0 or gap <= 0:
-            return float("inf")
+            return float("inf"), None, None
         total -= (dim - 2) * np.log(h) + np.log(gap)
-    return float(total)
+        grad_z[rows] = np.r_[-(dim - 2) / h - 2 * h / gap, 2 * v / gap]
+        if hess_z is not None:
+            H = np.empty((dim, dim))
+            H[0, 0] = (dim - 2) / h**2 - 2 / gap + 4 * h**2 / gap**2
+            H[0, 1:] = H[1:, 0] = -4 * h * v / gap**2
+            H[1:, 1:] = 2 * np.eye(dim - 1) / gap + 4 * np.outer(v, v) / gap**2
+            hess_z.append((rows, H))
+    if hess_z is None:
+        return float(total), None, None
+    A = data.A.tocsr()[:, : data.n_t]
+    hessian = np.zeros((data.n_t, data.n_t))
+    for rows, H in hess_z:
+        block = A[rows].toarray()
+        hessian += block.T @ H @ block
+    return float(total), -(A.T @ grad_z), hessian
 
 
 def objective_value(formulation: str, grasp: Grasp, t: np.ndarray) -> float:
@@ -117,14 +151,22 @@ def at_forces(result: Result, grasp: Grasp) -> Result:
 
 
 def certify(result: Result, grasp: Grasp, margin_id: str, settings: str,
-            time_limit: float | None) -> Result:
+            time_limit: float | None, decide_failed: bool = False) -> Result:
     """Attach the margin problem's certificate to an ``infeasible`` ``result`` that has
     none: ``margin_id`` (e.g. ``margin:clarabel``) solves the grasp; its certificate is
     attached when it finds s* ≤ 0, with ``info["certificate_solver"]`` and
     ``info["certificate_time_s"]`` (its setup and solve). A margin solve that finds
     s* > 0 contradicts the claim: it is recorded in ``info["certificate_margin"]`` and no
-    certificate is attached."""
-    if result.status != "infeasible" or result.certificate is not None:
+    certificate is attached.
+
+    With ``decide_failed`` (``lmi-logdet``, whose cost has no minimizer when the feasible
+    set has no interior, which interior-point backends end as "almost infeasible") a
+    ``failed`` result is decided the same way: when the margin solve proves s* ≤ 0 the
+    result becomes ``infeasible`` with that certificate, ``info["decided_by_margin"]`` is
+    set and the margin solve's time is added to ``solve_time_s`` (it decided the answer).
+    """
+    decide = decide_failed and result.status == "failed"
+    if not decide and (result.status != "infeasible" or result.certificate is not None):
         return result
     from .registry import get
 
@@ -135,4 +177,8 @@ def certify(result: Result, grasp: Grasp, margin_id: str, settings: str,
     result.info["certificate_margin"] = margin.objective
     if margin.status == "infeasible":
         result.certificate = margin.certificate
+        if decide:
+            result.status, result.forces, result.objective = "infeasible", None, None
+            result.info["decided_by_margin"] = True
+            result.solve_time_s += result.info["certificate_time_s"]
     return result

@@ -116,13 +116,23 @@ def test_lmi_logdet_is_another_cost_than_v0():
 
 
 @pytest.mark.parametrize("solver", [i for i in NEW_IDS if not i.endswith(":scs")
-                                    and i.split(":")[0] not in ("lmi-logdet",
-                                                                "pyramid-normal")])
+                                    and i.split(":")[0] != "pyramid-normal"])
 def test_infeasible_load_is_certified(solver):
     grasp = load_ratio.build("fivefinger-lr2")
     result = get(solver).solve(grasp)
     assert result.status == "infeasible"
     assert check(grasp, None, result.certificate).certificate_verified
+
+
+def test_a_failed_log_det_solve_is_decided_by_the_margin_problem():
+    """Clarabel ends the log-det cost of an infeasible load AlmostPrimalInfeasible; the
+    margin problem decides it (and on a feasible load nothing changes)."""
+    result = get("lmi-logdet:clarabel").solve(load_ratio.build("fivefinger-lr2"))
+    assert result.info["raw_status"] == "AlmostPrimalInfeasible"
+    assert result.status == "infeasible" and result.info["decided_by_margin"]
+    assert result.solve_time_s >= result.info["certificate_time_s"]
+    feasible = get("lmi-logdet:clarabel").solve(instances.build("twodisk-w1"))
+    assert feasible.status == "optimal" and "decided_by_margin" not in feasible.info
 
 
 def test_bound_rows_hold_tau_above_every_contact():
