@@ -12,8 +12,13 @@ self-dual SOC; the free equality duals refitted to cancel what they can of r bel
 
     f(x) ≥ −½x̂ᵀPx̂ − bᵀz + rᵀx ≥ −½x̂ᵀPx̂ − bᵀz − Σ_i ‖r_i‖·R_i − |r_τ|·T,
 
-or, for P = I (``min-norm``), with no box and no x̂: f(x) ≥ ½‖x‖² + (q + Aᵀz)ᵀx − bᵀz
-≥ −½‖q + Aᵀz‖² − bᵀz (the Lagrange dual function itself),
+The margin problem (``margin``, ``lmi-margin``: min −s on the data with one shared s) is
+bounded the same way where s* ≥ 0: an optimum then has s ∈ [0, max_i fmax_i] (the
+max-force row fmax_i − s ≥ ‖p_i‖; frictionless 2s ≤ fmax − fmin) and σ ≤ −s ≤ 0, so the
+forces' box holds, and min over s of r_s·s is min(0, r_s)·max fmax; hence
+s* ≤ max(0, −d) in every case. Or, for P = I (``min-norm``), with no box and no x̂:
+f(x) ≥ ½‖x‖² + (q + Aᵀz)ᵀx − bᵀz ≥ −½‖q + Aᵀz‖² − bᵀz (the Lagrange dual function
+itself),
 
 over the box every optimal x lies in: contact i's components ‖t_i‖ ≤ R_i
 (:func:`gfobench.problems.check.component_radii`, a consequence of σ_i·(t) ≤ 0) and the
@@ -67,16 +72,20 @@ def dual_lower_bound(grasp: Grasp, data: ConicData, P: sp.spmatrix, q: np.ndarra
 
     Parameters
     ----------
-    data : the conic data (its A, b and cones; its only variables t and the bound τ).
+    data : the conic data (its A, b and cones; its only variables t, the bound τ and a
+        shared margin s; with s, d bounds the margin problem's −s* only where s* ≥ 0, so
+        s* ≤ max(0, −d)).
     P : (n_var, n_var) positive semidefinite;  q : (n_var,).
     x : (n_var,) any point (the primal solution gives the tightest bound).
     z : (rows,) any dual vector; it is moved into K* first (:func:`dual_cone_point`).
 
     Returns d of the module docstring, less its rounding allowance.
     """
-    extra = [c for c in range(data.n_t, data.n_var) if c != data.bound_column]
-    if extra:
-        raise ValueError("the bound covers the forces and the bound variable τ only")
+    margin = int(data.margin_columns.max()) if data.margin_columns.size else -1
+    extra = [c for c in range(data.n_t, data.n_var) if c not in (data.bound_column, margin)]
+    if extra or (margin >= 0 and np.any(data.margin_columns != margin)):
+        raise ValueError("the bound covers the forces, the bound variable τ and one shared "
+                         "margin s only")
     x = np.asarray(x, dtype=float)
     z = dual_cone_point(data, z)
     A = sp.csr_matrix(data.A)
@@ -104,6 +113,9 @@ def dual_lower_bound(grasp: Grasp, data: ConicData, P: sp.spmatrix, q: np.ndarra
     if data.bound_column >= 0:
         c = data.bound_column
         spread += (abs(float(r[c])) + float(slack[c])) * float(np.max(R))
+    if margin >= 0:  # s ∈ [0, max fmax]: min over it of r_s·s is min(0, r_s)·max fmax
+        cap = float(np.max(grasp.fmax)) * (1 + ROUNDING)
+        spread += (max(0.0, -float(r[margin])) + float(slack[margin])) * cap
     quadratic, err1 = fsum_dot(x, Px)
     err1 += ROUNDING * float(np.abs(x) @ (abs(P) @ np.abs(x)))
     linear, err2 = fsum_dot(data.b, z)

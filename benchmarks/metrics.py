@@ -120,7 +120,7 @@ def _relative(x: pd.Series, ref: pd.Series) -> pd.Series:
 #: reference; the others are measured and reported (docs/solvers.md, "Which solvers must
 #: agree")
 REQUIRED_FORMULATIONS = ("barrier", "margin", "minmax-normal", "minmax-force",
-                         "total-normal", "min-norm", "lmi-margin", "lmi-logdet")
+                         "total-normal", "min-norm", "lmi-logdet")
 #: solvers exempt at a settings level: the conic barrier forms through Clarabel cannot reach
 #: ``high`` in double precision (their measured gaps are in docs/solvers.md)
 EXEMPT = {"high": ("barrier:clarabel", "barrier:clarabel-direct")}

@@ -52,11 +52,14 @@ from gfobench.problems.check import (
     margin_upper_bound,
 )
 from gfobench.problems.evaluate import barrier_cost
+from gfobench.solvers.base import Result
 
 #: the settings the references are solved at
 SETTINGS = "high"
 #: the exact-cone objectives certified by conic duality (:mod:`.conic_bounds`)
 CONIC_OBJECTIVES = ("minmax-normal", "minmax-force", "total-normal", "min-norm")
+#: the name of their first method: the certified Clarabel solve itself (:func:`_conic_certified`)
+POLISHED = "clarabel-certified"
 #: formulation → its two methods (a third is solved when one of the first two reaches no
 #: conclusion)
 METHODS = {
@@ -64,7 +67,7 @@ METHODS = {
     "margin": ("margin:clarabel-direct", "margin:ipopt"),
     "pyramid-lp": ("pyramid-lp:highs", "pyramid-lp:clarabel"),
     "pyramid-qp": ("pyramid-qp:quadprog", "pyramid-qp:daqp"),
-    **{f: (f"{f}:clarabel-direct", f"{f}:clarabel", f"{f}:ecos") for f in CONIC_OBJECTIVES},
+    **{f: (f"{f}:clarabel", f"{f}:ecos", f"{f}:clarabel-direct") for f in CONIC_OBJECTIVES},
     "lmi-margin": ("margin:clarabel-direct", "margin:ipopt"),
     "lmi-logdet": ("lmi-logdet:clarabel", "barrier:newton"),
 }
@@ -156,57 +159,63 @@ def _clarabel(P: sp.spmatrix, q: np.ndarray, data, tol: float,
     return np.asarray(solution.x), np.asarray(solution.z) / row_scale
 
 
-def _margin_clarabel(grasp: Grasp, tol: float):
-    """(forces, multipliers) of the margin SOCP by Clarabel with every tolerance the
-    profiles set at ``tol``, or (None, None) unless it reports ``Solved``."""
+def _margin_clarabel(grasp: Grasp, tol: float, row_scale: float = 1.0):
+    """(forces, multipliers, the conic bound on s*) of the margin SOCP by Clarabel with
+    every tolerance the profiles set at ``tol`` (rows divided by ``row_scale``), or
+    (None, None, ∞) unless it reports ``Solved``. The bound is
+    max(0, −d) of :func:`gfobench.benchmarks.conic_bounds.dual_lower_bound`."""
     from gfobench.problems.conic import certificate_from_duals, conic_constraints
 
+    from .conic_bounds import dual_lower_bound
+
     data = conic_constraints(grasp, margin="shared")
-    q = np.zeros(data.n_var)
+    P, q = sp.csc_matrix((data.n_var, data.n_var)), np.zeros(data.n_var)
     q[data.n_t] = -1.0
-    solved = _clarabel(sp.csc_matrix((data.n_var, data.n_var)), q, data, tol)
+    solved = _clarabel(P, q, data, tol, row_scale=row_scale)
     if solved is None:
-        return None, None
-    return solved[0][: data.n_t], certificate_from_duals(data, solved[1])
+        return None, None, float("inf")
+    upper = max(0.0, -dual_lower_bound(grasp, data, P, q, *solved))
+    return solved[0][: data.n_t], certificate_from_duals(data, solved[1]), upper
 
 
 def _margin_certified(grasp: Grasp, fallback: np.ndarray) -> tuple[np.ndarray, float, float]:
     """(forces, the checker's margin s at them, the proven upper bound on s*): the best
-    proven gap over Clarabel solves at :data:`CLARABEL_TOLS` (``fallback`` forces and
-    an infinite bound when none solves)."""
+    proven gap over Clarabel solves at :data:`CLARABEL_TOLS`, on the rows as built and
+    divided by max fmax, each bound the smaller of the checker's
+    (:func:`gfobench.problems.check.margin_upper_bound`) and the conic one (``fallback``
+    forces and an infinite bound when none solves)."""
     from .metrics import relative_gap
 
     best = (fallback, float(check(grasp, fallback, tol=SETTINGS).min_margin), float("inf"))
     if not grasp.equilibrium.in_range:
         return best
-    for tol in CLARABEL_TOLS:
-        t, multipliers = _margin_clarabel(grasp, tol)
+    for tol, scale in itertools.product(CLARABEL_TOLS, (1.0, float(np.max(grasp.fmax)))):
+        t, multipliers, conic = _margin_clarabel(grasp, tol, scale)
         if t is None or not check(grasp, t, tol=SETTINGS).passed:
             continue
         value = float(check(grasp, t, tol=SETTINGS).min_margin)
-        upper = margin_upper_bound(grasp, multipliers)
+        upper = min(margin_upper_bound(grasp, multipliers), conic)
         if relative_gap(upper, value, "margin") < relative_gap(best[2], best[1], "margin"):
             best = (t, value, upper)
     return best
 
 
-def _conic_certified(grasp: Grasp, formulation: str,
-                     fallback: np.ndarray) -> tuple[np.ndarray, float, float]:
+def _conic_certified(grasp: Grasp, formulation: str):
     """(forces, the formulation's objective at them, the proven lower bound on its
     optimum, :func:`gfobench.benchmarks.conic_bounds.dual_lower_bound`) of an exact-cone
     objective: the best proven gap over Clarabel solves at :data:`OBJECTIVE_TOLS`, each on
     the rows as built and divided by max fmax (the twojaw grips' 1000 N limits against
-    forces of 25–100 N), ``Solved`` or ``AlmostSolved`` (``fallback`` forces and a bound
-    of −∞ when none passes the checker)."""
+    forces of 25–100 N), ``Solved`` or ``AlmostSolved`` whose forces pass the checker at
+    :data:`SETTINGS`; None when none does."""
     from gfobench.solvers.clarabel_objectives import objective_problem
     from gfobench.solvers.objectives import objective_value
 
     from .conic_bounds import dual_lower_bound
     from .metrics import relative_gap
 
-    best = (fallback, objective_value(formulation, grasp, fallback), float("-inf"))
     if not grasp.equilibrium.in_range:
-        return best
+        return None
+    best = None
     P, q, data = objective_problem(grasp, formulation)
     for tol, scale in itertools.product(OBJECTIVE_TOLS, (1.0, float(np.max(grasp.fmax)))):
         # the bound holds for any (x, z): "almost" solves count too
@@ -216,8 +225,8 @@ def _conic_certified(grasp: Grasp, formulation: str,
         t = solved[0][: data.n_t]
         value = objective_value(formulation, grasp, t)
         lower = dual_lower_bound(grasp, data, P, q, solved[0], solved[1])
-        if relative_gap(lower, value, formulation) < relative_gap(best[2], best[1],
-                                                                 formulation):
+        if best is None or relative_gap(lower, value, formulation) < relative_gap(
+                best[2], best[1], formulation):
             best = (t, value, lower)
     return best
 
@@ -263,7 +272,12 @@ def reference(grasp: Grasp, formulation: str, time_limit: float | None = None) -
 
     if formulation == "lmi-margin":  # the same s* as the margin problem's
         return {**reference(grasp, "margin", time_limit), "formulation": formulation}
-    results = {}
+    results, certified = {}, None
+    if formulation in CONIC_OBJECTIVES:  # the certified solve is the first method
+        certified = _conic_certified(grasp, formulation)
+        if certified is not None:
+            results[POLISHED] = Result(POLISHED, grasp.name, "optimal", certified[0],
+                                       certified[1])
     for m in METHODS[formulation]:  # in order, until two reach a conclusion
         if installed(m) and get(m).supports(grasp) and sum(
                 r.status in ("optimal", "infeasible") for r in results.values()) < 2:
@@ -297,8 +311,8 @@ def reference(grasp: Grasp, formulation: str, time_limit: float | None = None) -
     elif formulation == "margin":
         t, value, upper = _margin_certified(grasp, best.forces)
         proven = relative_gap(upper, value, formulation)
-    elif formulation in CONIC_OBJECTIVES:
-        t, value, lower = _conic_certified(grasp, formulation, best.forces)
+    elif certified is not None:
+        t, value, lower = certified
         proven = relative_gap(lower, value, formulation)
     elif formulation == "lmi-logdet":  # both starts polished on the log-det cost
         polished = [polish(grasp, r.forces, terms=log_det_terms) for r in passing.values()]

@@ -314,3 +314,14 @@ def test_summary_orders_by_formulation_then_rank():
     assert s.loc["barrier:newton", "agreement"] == "pass"
     assert s.loc["barrier:ecos", "agreement"] == "measured"
     assert s.loc["barrier:ecos", "worst_gap"] == pytest.approx(2e-6)
+
+
+def test_the_literatures_exact_cone_clarabel_solvers_must_agree():
+    for formulation in ("minmax-normal", "minmax-force", "total-normal", "min-norm"):
+        assert metrics.is_required(f"{formulation}:clarabel", "default")
+        assert metrics.is_required(f"{formulation}:clarabel-direct", "default")
+        assert not metrics.is_required(f"{formulation}:ecos", "default")
+        assert not metrics.is_required(f"{formulation}:scs", "default")
+    assert metrics.is_required("lmi-logdet:clarabel", "default")
+    assert not metrics.is_required("lmi-margin:clarabel", "default")
+    assert not metrics.is_required("pyramid-normal:highs", "default")

@@ -88,10 +88,22 @@ def test_dual_cone_point_lands_in_the_dual_cone():
 
 def test_the_dual_bound_refuses_other_variables():
     grasp = build("fivefinger")
-    data = conic_constraints(grasp, margin="shared")
-    with pytest.raises(ValueError, match="forces and the bound variable"):
+    data = conic_constraints(grasp, margin="each")
+    with pytest.raises(ValueError, match="forces, the bound variable τ and one shared"):
         CB.dual_lower_bound(grasp, data, sp.csc_matrix((data.n_var, data.n_var)),
                             np.zeros(data.n_var), np.zeros(data.n_var), np.zeros(len(data.b)))
+
+
+@pytest.mark.parametrize("name", ["twodisk-soft", "fivefinger", "nosecone-vanderbei"])
+def test_the_conic_margin_bound_is_above_every_answer(name):
+    """max(0, −d) bounds s* from above: no solver's checker-passing margin exceeds it."""
+    grasp = build(name)
+    t, _, upper = R._margin_clarabel(grasp, 1e-10)
+    assert check(grasp, t, tol="high").min_margin <= upper
+    for solver in ("margin:clarabel", "margin:ipopt", "margin:ecos"):
+        result = get(solver).solve(grasp, "high")
+        assert check(grasp, result.forces, tol="high").min_margin <= upper
+    assert upper - check(grasp, t, tol="high").min_margin <= 1e-8 * upper
 
 
 @pytest.mark.parametrize(("mu", "safety"), [(0.2, 1.0), (0.2, 2.0), (0.1, 1.0), (0.1, 2.0)])

@@ -72,11 +72,11 @@ def test_the_margin_bound_is_above_every_answer(name):
     grasp = build(name)
     row = R.reference(grasp, "margin")
     assert row["status"] == "certified", row
-    t, multipliers = R._margin_clarabel(grasp, 1e-10)
+    t, multipliers, conic = R._margin_clarabel(grasp, 1e-10)
     upper = margin_upper_bound(grasp, multipliers)
     for solver in ("margin:clarabel", "margin:ipopt", "margin:ecos"):
         result = get(solver).solve(grasp, "high")
-        assert check(grasp, result.forces, tol="high").min_margin <= upper
+        assert check(grasp, result.forces, tol="high").min_margin <= min(upper, conic)
     assert relative_gap(upper, row["objective"], "margin") <= R.CERTIFY_TOL * 10
 
 
