@@ -25,6 +25,16 @@ checker, :mod:`gfobench.problems.check`, or for the pyramids by
   the active rows, whoever produced them, and give d(ν, μ) ≤ ½‖t*‖² (QP) or U ≥ s* (LP,
   with the rows' own bound on every contact force); certified when the relative gap
   |½‖t‖² − d| / ½‖t‖² or |U − s| / max(s, 1e-6 N) is ≤ :data:`CERTIFY_TOL`.
+- the exact-cone objectives (:data:`CONIC_OBJECTIVES`): the first method is Clarabel on
+  the formulation's own conic problem (:func:`_conic_certified`, :data:`POLISHED`), the
+  second the first of :data:`METHODS` to reach a conclusion (its forces judged at
+  ``default``); conic weak duality (:mod:`gfobench.benchmarks.conic_bounds`) proves
+  d ≤ f* from Clarabel's duals; certified when |f(t) − d| / |f(t)| ≤ :data:`CERTIFY_TOL`.
+- ``lmi-margin``: the ``margin`` reference (the same s*); the margin's bound is the
+  smaller of the checker's and the conic one.
+- ``lmi-logdet``: ``lmi-logdet:clarabel`` and ``barrier:newton`` (an interior start), both
+  polished by :func:`polish` on the log-det cost (:func:`log_det_terms`) and certified by
+  :func:`gfobench.problems.check.convexity_bound` over |f(t)|.
 
 A reference's ``status``: ``certified``, ``agreed`` (pyramid references of older runs
 only: no longer produced), ``infeasible`` (both
