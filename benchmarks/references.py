@@ -66,8 +66,10 @@ from gfobench.solvers.base import Result
 
 #: the settings the references are solved at
 SETTINGS = "high"
-#: the exact-cone objectives certified by conic duality (:mod:`.conic_bounds`)
-CONIC_OBJECTIVES = ("minmax-normal", "minmax-force", "total-normal", "min-norm")
+#: the objectives certified by conic duality (:mod:`.conic_bounds`): the four on exact
+#: cones and ``pyramid-normal`` (an LP on inner pyramids, inside the exact cones)
+CONIC_OBJECTIVES = ("minmax-normal", "minmax-force", "total-normal", "min-norm",
+                    "pyramid-normal")
 #: the name of their first method: the certified Clarabel solve itself (:func:`_conic_certified`)
 POLISHED = "clarabel-certified"
 #: formulation → its two methods (a third is solved when one of the first two reaches no
@@ -77,7 +79,9 @@ METHODS = {
     "margin": ("margin:clarabel-direct", "margin:ipopt"),
     "pyramid-lp": ("pyramid-lp:highs", "pyramid-lp:clarabel"),
     "pyramid-qp": ("pyramid-qp:quadprog", "pyramid-qp:daqp"),
-    **{f: (f"{f}:clarabel", f"{f}:ecos", f"{f}:clarabel-direct") for f in CONIC_OBJECTIVES},
+    **{f: (f"{f}:clarabel", f"{f}:ecos", f"{f}:clarabel-direct") for f in CONIC_OBJECTIVES
+       if f != "pyramid-normal"},
+    "pyramid-normal": ("pyramid-normal:highs",),
     "lmi-margin": ("margin:clarabel-direct", "margin:ipopt"),
     "lmi-logdet": ("lmi-logdet:clarabel", "barrier:newton"),
 }
@@ -210,14 +214,36 @@ def _margin_certified(grasp: Grasp, fallback: np.ndarray) -> tuple[np.ndarray, f
     return best
 
 
-def _conic_certified(grasp: Grasp, formulation: str):
-    """(forces, the formulation's objective at them, the proven lower bound on its
-    optimum, :func:`gfobench.benchmarks.conic_bounds.dual_lower_bound`) of an exact-cone
-    objective: the best proven gap over Clarabel solves at :data:`OBJECTIVE_TOLS`, each on
-    the rows as built and divided by max fmax (the twojaw grips' 1000 N limits against
-    forces of 25–100 N), ``Solved`` or ``AlmostSolved`` whose forces pass the checker at
-    :data:`SETTINGS`; None when none does."""
+def _conic_problem(grasp: Grasp, formulation: str):
+    """(P, q, data) of an exact-cone objective (``clarabel_objectives.objective_problem``)
+    or of ``pyramid-normal``: min cᵀt s.t. Gr t + wr = 0, C t + g ≤ 0 on the inner
+    :data:`PYRAMID_FACETS`-facet rows, as conic data (a zero and a non-negative cone)."""
+    from gfobench.problems.conic import ConicData, normal_force_weights
     from gfobench.solvers.clarabel_objectives import objective_problem
+    from gfobench.solvers.pyramid import pyramid_rows
+
+    if formulation != "pyramid-normal":
+        return objective_problem(grasp, formulation)
+    rows = pyramid_rows(grasp, "inner", PYRAMID_FACETS)
+    eq = grasp.equilibrium
+    n, rank = grasp.n_contacts, eq.Gr.shape[0]
+    cones = [("zero", rank)] if rank else []
+    data = ConicData(sp.vstack([sp.csr_matrix(eq.Gr), rows.C], format="csc"),
+                     np.r_[-np.asarray(eq.wr), -rows.g], [*cones, ("nonneg", len(rows.g))],
+                     grasp.size, np.full((n, 3), -1), np.full((n, 3), -1),
+                     np.full((n, 3), np.nan), rank, np.zeros((6, rank)))
+    return sp.csc_matrix((grasp.size, grasp.size)), normal_force_weights(grasp), data
+
+
+def _conic_certified(grasp: Grasp, formulation: str):
+    """The certified solve of :data:`CONIC_OBJECTIVES`: (forces, the formulation's
+    objective at them, the proven lower bound on its optimum,
+    :func:`gfobench.benchmarks.conic_bounds.dual_lower_bound`), the best proven gap over
+    Clarabel solves of :func:`_conic_problem` at :data:`OBJECTIVE_TOLS`, each on the rows
+    as built and divided by max fmax (the twojaw grips' 1000 N limits against forces of
+    25–100 N), ``Solved`` or ``AlmostSolved`` whose forces pass the checker at
+    :data:`SETTINGS`; ``"infeasible"`` when Clarabel finds the problem primal infeasible,
+    None when neither."""
     from gfobench.solvers.objectives import objective_value
 
     from .conic_bounds import dual_lower_bound
@@ -226,7 +252,7 @@ def _conic_certified(grasp: Grasp, formulation: str):
     if not grasp.equilibrium.in_range:
         return None
     best = None
-    P, q, data = objective_problem(grasp, formulation)
+    P, q, data = _conic_problem(grasp, formulation)
     for tol, scale in itertools.product(OBJECTIVE_TOLS, (1.0, float(np.max(grasp.fmax)))):
         # the bound holds for any (x, z): "almost" solves count too
         solved = _clarabel(P, q, data, tol, ("Solved", "AlmostSolved"), scale)
@@ -238,6 +264,9 @@ def _conic_certified(grasp: Grasp, formulation: str):
         if best is None or relative_gap(lower, value, formulation) < relative_gap(
                 best[2], best[1], formulation):
             best = (t, value, lower)
+    if best is None and _clarabel(P, q, data, OBJECTIVE_TOLS[-1],
+                                  ("PrimalInfeasible",)) is not None:
+        return "infeasible"
     return best
 
 
@@ -283,9 +312,12 @@ def reference(grasp: Grasp, formulation: str, time_limit: float | None = None) -
     if formulation == "lmi-margin":  # the same s* as the margin problem's
         return {**reference(grasp, "margin", time_limit), "formulation": formulation}
     results, certified = {}, None
-    if formulation in CONIC_OBJECTIVES:  # the certified solve is the first method
+    if formulation in CONIC_OBJECTIVES and any(  # the certified solve is the first method
+            installed(m) and get(m).supports(grasp) for m in METHODS[formulation]):
         certified = _conic_certified(grasp, formulation)
-        if certified is not None:
+        if certified == "infeasible":
+            results[POLISHED], certified = Result(POLISHED, grasp.name, "infeasible"), None
+        elif certified is not None:
             results[POLISHED] = Result(POLISHED, grasp.name, "optimal", certified[0],
                                        certified[1])
     for m in METHODS[formulation]:  # in order, until two reach a conclusion

@@ -18,7 +18,6 @@ from gfobench.benchmarks.load_ratio import build
 from gfobench.problems.check import check, convexity_bound, kernel_basis
 from gfobench.problems.conic import conic_constraints
 from gfobench.solvers import get
-from gfobench.solvers.clarabel_objectives import objective_problem
 from gfobench.solvers.objectives import log_det_cost, log_det_terms, objective_value
 
 #: g [m/s²] of the built-in two-jaw grips (m = 1 kg)
@@ -42,7 +41,7 @@ def fivefinger_duals():
     grasp = build("fivefinger")
     out = {}
     for formulation in R.CONIC_OBJECTIVES:
-        P, q, data = objective_problem(grasp, formulation)
+        P, q, data = R._conic_problem(grasp, formulation)
         x, z = R._clarabel(P, q, data, 1e-10)
         out[formulation] = (P, q, data, x, z)
     return grasp, out
@@ -129,7 +128,8 @@ def test_minmax_normal_reference_is_vanderbeis_optimum():
 @pytest.mark.parametrize("name", ["twodisk-soft", "fivefinger", "sphere-n8-s1"])
 def test_the_literatures_references_are_certified(name):
     grasp = build(name)
-    for formulation in (*R.CONIC_OBJECTIVES, "lmi-logdet"):
+    soft = name == "twodisk-soft"  # pyramids take hard and frictionless contacts only
+    for formulation in (*R.CONIC_OBJECTIVES[: 4 if soft else 5], "lmi-logdet"):
         row = R.reference(grasp, formulation)
         assert row["status"] == "certified", row
         assert row["bound"] <= R.CERTIFY_TOL and row["method_gap"] <= R.METHODS_TOL
