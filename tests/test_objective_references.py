@@ -185,3 +185,28 @@ def test_log_det_derivatives_match_finite_differences(name, seed):
     curvature = (plus[1] - minus[1]) / (2 * h)
     assert np.linalg.norm(curvature - hessian @ direction) <= \
         1e-4 * max(1.0, np.linalg.norm(hessian @ direction))
+
+
+def test_a_run_judges_the_literatures_formulations_against_certified_references(tmp_path):
+    """Through the real CLI: the run's reference units certify, the required Clarabel ids
+    pass, and the summary counts the references."""
+    from typer.testing import CliRunner
+
+    from gfobench.benchmarks import metrics, store
+    from gfobench.benchmarks.cli import app
+
+    solvers = "minmax-normal:clarabel,total-normal:clarabel-direct,lmi-margin:clarabel"
+    out = tmp_path / "run"
+    result = CliRunner().invoke(app, ["run", "--suite", "objectives", "--solvers", solvers,
+                                      "--instances", "twojaw-mu0.2-sf2", "--repeats", "1",
+                                      "-j", "1", "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    assert "references: 3 of 3 certified" in result.output
+    references = store.read_table(out, "references")
+    assert set(references["status"]) == {"certified"}
+    table = metrics.agreement(store.read_table(out, "results"),
+                              store.read_table(out, "forces"), references)
+    summary = metrics.agreement_summary(table).set_index("solver")["result"]
+    assert summary.to_dict() == {"lmi-margin:clarabel": "measured",
+                                 "minmax-normal:clarabel": "pass",
+                                 "total-normal:clarabel-direct": "pass"}
