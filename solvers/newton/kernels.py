@@ -54,6 +54,11 @@ from .layout_kernels import INFEASIBLE as INFEASIBLE
 
 # phase I's outcome codes, re-exported: the solvers read every code from this module
 from .layout_kernels import STATUS_BORDERLINE as STATUS_BORDERLINE
+
+# the flat workspace of the tracker and the two-contact kernel, re-exported likewise
+from .layout_kernels import WORK_ALIGN as WORK_ALIGN
+from .layout_kernels import work_from as work_from
+from .layout_kernels import work_size as work_size
 from .step_kernels import kkt_step, null_basis, null_space_step, project, trial_point
 from .value_kernels import (
     barrier_derivatives,

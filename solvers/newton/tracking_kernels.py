@@ -7,7 +7,7 @@ import numpy as np
 
 from gfobench.problems._jit import njit
 
-from .kernels import (
+from .layout_kernels import (
     GEO_ALPHA,
     GEO_E,
     GEO_FMAX,
@@ -22,13 +22,11 @@ from .kernels import (
     W_STEP,
     W_TRIAL,
     WORK_ALIGN,
-    barrier_derivatives,
-    kkt_step,
-    null_basis,
-    null_space_step,
     work_from,
     work_size,
 )
+from .step_kernels import kkt_step, null_basis, null_space_step
+from .value_kernels import barrier_derivatives
 
 #: the tracking laws
 PREDICTOR, PAPER = 0, 1
