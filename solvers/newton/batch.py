@@ -1,16 +1,17 @@
 """Solving many grasps at once with ``barrier:newton`` (for users who evaluate thousands
 of candidate grasps).
 
-Grasps with the same sequence of contact models are stacked into arrays over the batch
-(struct of arrays: positions (N, n, 3), μ (N, n), …) and solved by one compiled loop
-(:func:`gfobench.solvers.newton.kernels.barrier_batch`) that runs, per grasp, exactly
-what a single ``barrier:newton`` solve runs first: G, its reduction, the test
-w ∈ range(G), Newton on V_κ̄ and Proposition 2. A grasp that needs more of the paper's
-procedure (Proposition 2 fails at κ̄, or Newton fails) is handed to the single solver, so
-every answer is the single solve's answer. One core, no threads.
+Grasps with the same sequence of contact models are stacked as their records (one row per
+grasp, :func:`gfobench.problems.grasp.record_layout`) and solved by one compiled loop
+(:func:`gfobench.solvers.newton.batch_kernels.solve_all`) that runs, per grasp, the whole
+procedure of a single ``barrier:newton`` solve: G, its reduction, the test w ∈ range(G),
+Newton on V_κ̄ and Proposition 2, and where that fails the Proposition-3 box test (Δk
+grid, phase I on the box) and the κ reductions — no grasp returns to Python, so every
+answer is the single solve's. One core, no threads.
 
 :func:`solve_arrays` takes the struct of arrays directly (the fast entry point);
-:func:`solve_batch` takes :class:`~gfobench.problems.Grasp` objects and stacks them.
+:func:`solve_batch` takes :class:`~gfobench.problems.Grasp` objects and stacks them. The
+results are arrays (:class:`BatchResult`).
 """
 
 from __future__ import annotations
@@ -22,63 +23,56 @@ import numpy as np
 import pandas as pd
 
 from gfobench.problems import Grasp
-from gfobench.problems.grasp import RECORD_FIELDS, split_records
+from gfobench.problems.check import PROFILE_TOL
+from gfobench.problems.grasp import RECORD_FIELDS
 
 from ..frames import force_columns, force_rows
+from . import batch_kernels as B
 from . import kernels as K
-from .solver import PROFILE_EPS, BarrierNewton
+from .solver import BORDER_GAP, BOX_FLOOR, GRID_STEPS, PROFILE_EPS, BarrierNewton
 
 #: the per-grasp fields of a batch, in :func:`solve_arrays`' order (a Grasp's record
 #: order), with their shapes
 FIELDS = tuple((name, "(N" + ", n" * per_contact + "".join(f", {k}" for k in trailing) + ")")
                for name, trailing, per_contact in RECORD_FIELDS)
+#: the statuses of a batch, indexed by :func:`_status_index`
+STATUSES = np.array(["optimal", "infeasible", "failed"], dtype="<U10")
 
 
 @dataclass(frozen=True)
 class BatchResult:
-    """What a batch solve found, in the order of the grasps given.
+    """What a batch solve found, in the order of the grasps given (arrays of N rows).
 
     Attributes
     ----------
-    status : (N,) str, ``optimal``, ``infeasible``, ``failed`` or ``timeout``.
-    forces : list of N t arrays (len(t),) [N, N·m], None where not ``optimal``.
+    status : (N,) str, ``optimal``, ``infeasible`` or ``failed``.
+    forces : (N, len t) t [N, N·m] of each grasp, a NaN row where not ``optimal`` (a
+        shorter t of a mixed :func:`solve_batch` padded with NaN).
     objective : (N,) V_0 at the forces (NaN where not ``optimal``).
-    iterations : (N,) Newton steps.
+    iterations : (N,) int, Newton steps (0 for a wrench outside range(G)).
     """
 
     status: np.ndarray
-    forces: list[np.ndarray | None]
+    forces: np.ndarray
     objective: np.ndarray
     iterations: np.ndarray
 
     def to_frame(self, grasp: Grasp | None = None) -> pd.DataFrame:
         """One row per grasp: ``status``, ``objective`` (V_0), ``iterations`` and one
-        column per component of t, labelled with its unit after ``grasp`` (one of the
-        batch's grasps; all must share its contact models) or ``t<k>`` without it
-        (:mod:`gfobench.solvers.frames`; shorter t padded with NaN). A grasp without
-        forces has NaN there. :meth:`from_frame` inverts it."""
-        size = max((len(t) for t in self.forces if t is not None), default=0)
-        if grasp is not None:
-            size = grasp.size
-        values = np.full((len(self.status), size), np.nan)
-        for k, t in enumerate(self.forces):
-            if t is not None:
-                values[k, : len(t)] = t
+        column per component of t (the columns of :attr:`forces`), labelled with its unit
+        after ``grasp`` (one of the batch's grasps; all must share its contact models) or
+        ``t<k>`` without it (:mod:`gfobench.solvers.frames`). A grasp without forces has
+        NaN there. :meth:`from_frame` inverts it."""
         frame = pd.DataFrame({"status": self.status.astype(str), "objective": self.objective,
                               "iterations": self.iterations})
-        forces = pd.DataFrame(values, columns=force_columns(grasp, size))
+        size = self.forces.shape[1]
+        forces = pd.DataFrame(self.forces, columns=force_columns(grasp, size))
         return pd.concat([frame, forces], axis=1)
 
     @classmethod
     def from_frame(cls, frame: pd.DataFrame) -> BatchResult:
         """The :class:`BatchResult` of :meth:`to_frame`'s output."""
-        values = force_rows(frame)
-        forces = []
-        for row in values:
-            finite = ~np.isnan(row)
-            forces.append(row[: int(finite.nonzero()[0][-1]) + 1].copy() if finite.any()
-                          else None)
-        return cls(status=frame["status"].to_numpy(dtype="<U10"), forces=forces,
+        return cls(status=frame["status"].to_numpy(dtype="<U10"), forces=force_rows(frame),
                    objective=frame["objective"].to_numpy(dtype=float),
                    iterations=frame["iterations"].to_numpy(dtype=np.int64))
 
@@ -87,7 +81,8 @@ def solve_batch(grasps: Sequence[Grasp], settings: str = "default", **options) -
     """Solve every grasp of ``grasps`` with ``barrier:newton`` at profile ``settings``.
 
     ``options`` are :class:`gfobench.solvers.newton.solver.BarrierNewton`'s (κ_rel, m, …).
-    Grasps may mix contact-model sequences; each sequence is one compiled batch.
+    Grasps may mix contact-model sequences; each sequence is one compiled batch, and the
+    forces of the shorter t are padded with NaN.
     """
     groups: dict[bytes, list[int]] = {}
     for k, grasp in enumerate(grasps):
@@ -96,29 +91,26 @@ def solve_batch(grasps: Sequence[Grasp], settings: str = "default", **options) -
     for members in groups.values():
         chosen = [grasps[k] for k in members]
         records = np.frombuffer(b"".join([g.record for g in chosen])).reshape(len(chosen), -1)
-        arrays = split_records(records, chosen[0].n_contacts)
-        parts.append(solve_arrays(chosen[0].models, settings=settings,
-                                  names=[g.name for g in chosen], **arrays, **options))
+        parts.append(_solve_records(chosen[0].models, records, settings, options))
     if len(parts) == 1:
         return parts[0]
     N = len(grasps)
+    size = max((part.forces.shape[1] for part in parts), default=0)
     status = np.empty(N, dtype="<U10")
-    forces: list[np.ndarray | None] = [None] * N
+    forces = np.full((N, size), np.nan)
     objective = np.empty(N)
     iterations = np.empty(N, dtype=np.int64)
     for members, part in zip(groups.values(), parts, strict=True):
         status[members] = part.status
         objective[members] = part.objective
         iterations[members] = part.iterations
-        for k, t in zip(members, part.forces, strict=True):
-            forces[k] = t
+        forces[members, : part.forces.shape[1]] = part.forces
     return BatchResult(status=status, forces=forces, objective=objective,
                        iterations=iterations)
 
 
 def solve_arrays(models, positions, normals, mu, fmin, fmax, weights, torsion, reference_point,
-                 external_wrench, settings: str = "default", names: Sequence[str] | None = None,
-                 **options) -> BatchResult:
+                 external_wrench, settings: str = "default", **options) -> BatchResult:
     """Solve N grasps given as a struct of arrays, all with the contact models ``models``.
 
     Parameters
@@ -126,33 +118,50 @@ def solve_arrays(models, positions, normals, mu, fmin, fmax, weights, torsion, r
     models : (n,) int model codes, shared by every grasp.
     positions … external_wrench : the per-grasp arrays of :data:`FIELDS` (SI units,
         the layout of :class:`~gfobench.problems.Grasp`'s attributes with a leading N).
-    settings : accuracy profile;  names : grasp names for the results of the grasps handed
-        to the single solver (default ``batch-<k>``);  options : BarrierNewton's.
+    settings : accuracy profile (``low``, ``default``, ``high``);  options : BarrierNewton's.
+
+    Raises
+    ------
+    ValueError : an unknown profile, or an array whose shape is not its field's.
     """
+    models = np.ascontiguousarray(models, dtype=np.int64)
+    if models.ndim != 1:
+        raise ValueError(f"solve_arrays: models must be (n,), not shape {models.shape}")
+    n = models.shape[0]
+    given = (positions, normals, mu, fmin, fmax, weights, torsion, reference_point,
+             external_wrench)
+    N = np.shape(positions)[0] if np.ndim(positions) else 0
+    parts = []
+    for (name, trailing, per_contact), values in zip(RECORD_FIELDS, given, strict=True):
+        array = np.asarray(values, dtype=float)
+        shape = (N, *((n,) if per_contact else ()), *trailing)
+        if array.shape != shape:
+            raise ValueError(f"solve_arrays: {name} must have shape {shape} (N = {N}, "
+                             f"n = {n}), not {array.shape}")
+        parts.append(array.reshape(N, -1))
+    return _solve_records(models, np.concatenate(parts, axis=1), settings, options)
+
+
+def _solve_records(models: np.ndarray, records: np.ndarray, settings: str,
+                   options: dict) -> BatchResult:
+    """One compiled batch over ``records`` (N, 13 n + 9) of grasps with ``models``."""
+    if settings not in PROFILE_EPS:
+        raise ValueError(f"settings must be one of {sorted(PROFILE_EPS)}, not {settings!r}")
     solver = BarrierNewton(**options)
-    eps = PROFILE_EPS[settings]
-    models = _read_only(models, np.int64)
-    arrays = [_read_only(a, float) for a in (positions, normals, mu, fmin, fmax, weights,
-                                             torsion, reference_point, external_wrench)]
-    codes, t, V, steps = K.barrier_batch(arrays[0], arrays[1], models, *arrays[2:],
-                                         solver.kappa_rel, eps, solver.max_iterations)
-    optimal = codes == K.OPTIMAL
-    status = np.where(optimal, "optimal", "infeasible").astype("<U10")
-    forces: list[np.ndarray | None] = [row if ok else None
-                                       for row, ok in zip(t, optimal.tolist(), strict=True)]
-    objective = np.where(optimal, V, np.nan)
-    iterations = steps
-    for k in np.flatnonzero((codes != K.OPTIMAL) & (codes != K.OUTSIDE_RANGE)):
-        grasp = Grasp(name=names[k] if names is not None else f"batch-{k}", positions=arrays[0][k],
-                      normals=arrays[1][k], models=models, mu=arrays[2][k], fmin=arrays[3][k],
-                      fmax=arrays[4][k], weights=arrays[5][k], torsion=arrays[6][k],
-                      reference_point=arrays[7][k], external_wrench=arrays[8][k])
-        result = solver.solve(grasp, settings)
-        status[k] = result.status
-        forces[k] = result.forces
-        objective[k] = np.nan if result.objective is None else result.objective
-        iterations[k] = result.iterations or 0
-    return BatchResult(status=status, forces=forces, objective=objective, iterations=iterations)
+    threshold = max(1e-6, 10.0 * PROFILE_TOL[settings])
+    codes, forces, V, steps = B.solve_all(
+        _read_only(records, float), _read_only(models, np.int64), solver.kappa_rel,
+        PROFILE_EPS[settings], solver.m, solver.max_reductions, solver.max_iterations,
+        solver.safety, GRID_STEPS, BOX_FLOOR, threshold, BORDER_GAP)
+    return BatchResult(status=STATUSES[_status_index(codes)], forces=forces, objective=V,
+                       iterations=steps)
+
+
+def _status_index(codes: np.ndarray) -> np.ndarray:
+    """Per kernel code, its row of :data:`STATUSES`: 0 optimal, 1 infeasible (w ∉ range(G)
+    or Proposition 3), 2 failed (a Newton failure, a zero contact force, undetermined)."""
+    infeasible = (codes == K.OUTSIDE_RANGE) | (codes == K.INFEASIBLE)
+    return np.where(codes == K.OPTIMAL, 0, np.where(infeasible, 1, 2))
 
 
 def _read_only(values, dtype) -> np.ndarray:

@@ -1,0 +1,206 @@
+"""Compiled kernels of the batch solver: ``barrier:newton``'s whole procedure per grasp
+— the fast path of :func:`gfobench.solvers.newton.kernels.barrier_core`, then, where
+Proposition 2 fails at κ̄, the Proposition-3 box test (Δk grid, the box's margin solve
+by phase I) and the κ reductions — over N grasps in one compiled loop, so that no grasp
+returns to Python.
+
+The procedure is the one :class:`gfobench.solvers.newton.solver.BarrierNewton` runs (its
+module docstring states it) through the same kernels (:func:`.kernels.minimize_from`,
+:func:`.kernels.kappa_sensitivity`, :func:`.phase1_kernels.phase1`), in the same order
+with the same constants, so every verdict and force vector is the single solver's; only
+the certificate of an ``infeasible`` verdict is not formed (a batch reports statuses).
+"""
+
+import numpy as np
+
+from gfobench.problems._jit import njit
+
+from . import kernels as K
+from . import phase1_kernels as P1
+
+#: Proposition 3 left the verdict open after every κ reduction (``failed``, reason
+#: ``undetermined``)
+UNDETERMINED = 12
+
+
+@njit
+def kernel_coordinates(GrT):
+    """Coordinates of ker G that are components of t: the complement of r pivot columns
+    of Gr chosen by Gaussian elimination with complete pivoting (O(m r²), r ≤ 6; the
+    first largest pivot in row-major order, as ``np.argmax`` picks it).
+
+    Parameters
+    ----------
+    GrT : (m, r) the transposed row-reduced G (orthonormal columns).
+
+    Returns
+    -------
+    (m − r,) int64, the free components' indices, ascending.
+    """
+    m, r = GrT.shape
+    M = np.ascontiguousarray(GrT.T).copy()
+    free = np.ones(m, dtype=np.bool_)
+    factor = np.empty(r)
+    for k in range(r):
+        best = -1.0
+        row = k
+        col = 0
+        for i in range(k, r):
+            for j in range(m):
+                v = abs(M[i, j]) if free[j] else 0.0
+                if v > best:
+                    best = v
+                    row = i
+                    col = j
+        for j in range(m):
+            M[k, j], M[row, j] = M[row, j], M[k, j]
+        pivot = M[k, col]
+        for j in range(m):
+            M[k, j] /= pivot
+        for i in range(r):
+            factor[i] = M[i, col]
+        for i in range(r):
+            if i != k:
+                for j in range(m):
+                    M[i, j] -= factor[i] * M[k, j]
+        free[col] = False
+    return np.flatnonzero(free)
+
+
+@njit
+def box_test(t, kappa, geo, GrT, wr, free, eps, m_factor, max_iter, safety, grid_steps,
+             box_floor, threshold, gap_tol):
+    """Proposition 3 at κ: the Δk grid ξ_j = κ m^(−j/grid_steps), then phase I restricted
+    to the box |t_N − ŷ| < Δk around the V_κ minimizer t (m,).
+
+    Parameters
+    ----------
+    t : (m,) the V_κ minimizer [N] (read);  free : (m − r,) :func:`kernel_coordinates`;
+    eps, max_iter : Newton's stopping rule and step limit;  m_factor : the reduction factor;
+    safety : Δk's safety factor;  box_floor : the least half-width [N];  threshold : the
+    margin below which infeasibility is claimed [N];  gap_tol : phase I's borderline gap [N].
+
+    Returns
+    -------
+    (verdict, V, steps, t_xi): verdict OPTIMAL (a grid point satisfies Proposition 2; its
+    forces t_xi (m,) and V_ξ), INFEASIBLE (phase I proved the box empty) or NOT_IN_OMEGA
+    (open); steps the Newton steps spent.
+    """
+    y_hat = t[free]
+    h = free.shape[0]
+    slope = np.zeros(h)
+    shift = np.zeros(h)
+    t_xi = t.copy()
+    steps = 0
+    for j in range(grid_steps + 1):
+        xi = kappa * m_factor ** (-j / grid_steps)
+        if j:
+            status, V, k, worst = K.minimize_from(t_xi, xi, eps, max_iter, geo, GrT, wr)
+            steps += k
+            if status != K.CONVERGED:
+                break
+            if worst < -xi:
+                return K.OPTIMAL, V, steps, t_xi
+        ok, dt = K.kappa_sensitivity(t_xi, xi, geo, GrT)
+        if not ok:
+            break
+        for a in range(h):
+            slope[a] = max(slope[a], abs(dt[free[a]]))
+            shift[a] = max(shift[a], abs(t_xi[free[a]] - y_hat[a]))
+    delta = np.empty(h)
+    for a in range(h):
+        delta[a] = max(safety * max(kappa * slope[a], shift[a]), box_floor)
+    box = P1.make_box(free, y_hat - delta, y_hat + delta, geo[K.GEO_OFFSETS])
+    status, margin, _, k, _ = P1.phase1(t.copy(), geo, GrT, wr, max_iter, gap_tol, box,
+                                        threshold)
+    steps += k
+    if status == K.INFEASIBLE:
+        return K.INFEASIBLE, np.nan, steps, t_xi
+    return K.NOT_IN_OMEGA, np.nan, steps, t_xi
+
+
+@njit
+def procedure(t, kappa, steps, geo, GrT, wr, eps, m_factor, max_reductions, max_iter,
+              safety, grid_steps, box_floor, threshold, gap_tol):
+    """The rest of §6's procedure once Proposition 2 failed at κ̄ (t (m,) the V_κ̄
+    minimizer, overwritten by the forces): the box test, then κ ← κ/m and Newton from t,
+    at most ``max_reductions`` times (arguments as in :func:`box_test`).
+
+    Returns
+    -------
+    (code, V, steps): code OPTIMAL (t the forces, V = V_0 there), INFEASIBLE,
+    UNDETERMINED, or the failing Newton status of a reduction.
+    """
+    free = kernel_coordinates(GrT)
+    for reduction in range(max_reductions + 1):
+        if reduction:
+            status, V, k, worst = K.minimize_from(t, kappa, eps, max_iter, geo, GrT, wr)
+            steps += k
+            if status != K.CONVERGED:
+                return status, np.nan, steps
+            if worst < -kappa:
+                return K.OPTIMAL, V, steps
+        verdict, V, k, t_xi = box_test(t, kappa, geo, GrT, wr, free, eps, m_factor,
+                                       max_iter, safety, grid_steps, box_floor, threshold,
+                                       gap_tol)
+        steps += k
+        if verdict == K.OPTIMAL:
+            t[:] = t_xi
+            return K.OPTIMAL, V, steps
+        if verdict == K.INFEASIBLE:
+            return K.INFEASIBLE, np.nan, steps
+        kappa /= m_factor
+    return UNDETERMINED, np.nan, steps
+
+
+@njit
+def solve_all(records, models, kappa_rel, eps, m_factor, max_reductions, max_iter, safety,
+              grid_steps, box_floor, threshold_rel, gap_rel):
+    """``barrier:newton`` on N grasps with the same contact models, each finished here: the
+    fast path with one workspace, then :func:`procedure` where Proposition 2 fails at κ̄.
+
+    Parameters
+    ----------
+    records : (N, 13 n + 9) the grasps' records (the layout of
+        :func:`gfobench.problems.grasp.record_layout`, SI units);  models : (n,);
+    kappa_rel … safety : BarrierNewton's options;  grid_steps, box_floor, threshold_rel,
+    gap_rel : the box test's constants, the last three relative to each grasp's max fmax.
+
+    Returns
+    -------
+    codes (N,) (OPTIMAL, OUTSIDE_RANGE, INFEASIBLE, UNDETERMINED or a Newton failure),
+    forces (N, m) [N, N·m] (NaN rows where not OPTIMAL), V (N,) (V_0 where OPTIMAL, else
+    NaN), steps (N,) Newton steps.
+    """
+    N = records.shape[0]
+    n = models.shape[0]
+    m = K.eq.contact_offsets(models)[-1]
+    codes = np.empty(N, dtype=np.int64)
+    forces = np.empty((N, m))
+    values = np.empty(N)
+    steps = np.empty(N, dtype=np.int64)
+    u = np.zeros(6)
+    scr = K.make_scratch()
+    work = K.make_work(n, m)
+    none = np.empty(0)
+    for k in range(N):
+        t = forces[k]
+        positions, normals, mu, fmin, fmax, weights, torsion, reference_point, wrench = \
+            K.grasp_fields(records[k], n)
+        code, V, s, kappa = K.barrier_core(
+            positions, normals, models, mu, fmin, fmax, weights, torsion, reference_point,
+            wrench, kappa_rel, eps, max_iter, none, t, u, scr, work,
+        )
+        if code == K.NOT_IN_OMEGA:
+            geo, GrT, wr, _, _, _ = K.prepare(records[k], models)
+            scale = np.max(fmax)
+            code, V, s = procedure(t, kappa, s, geo, GrT, wr, eps, m_factor, max_reductions,
+                                   max_iter, safety, grid_steps, box_floor * scale,
+                                   threshold_rel * scale, gap_rel * scale)
+        if code != K.OPTIMAL:
+            t[:] = np.nan
+            V = np.nan
+        codes[k] = code
+        values[k] = V
+        steps[k] = s
+    return codes, forces, values, steps
