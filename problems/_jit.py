@@ -26,7 +26,8 @@ ROOT = Path(__file__).resolve().parent.parent
 KERNEL_SOURCES = ("problems/_jit.py", "problems/contacts.py", "problems/cost.py",
                   "problems/equilibrium.py", "problems/sigma.py", "solvers/newton/kernels.py",
                   "solvers/newton/phase1_kernels.py",
-                  "solvers/newton/tracking_kernels.py", "solvers/newton/batch_kernels.py")
+                  "solvers/newton/tracking_kernels.py", "solvers/newton/batch_kernels.py",
+                  "solvers/newton/lane_kernels.py")
 
 
 @cache

@@ -37,9 +37,14 @@ def hard_values_at(p0, p1, p2, n0, n1, n2, alpha, fmin, fmax, S):
     """
     r = np.sqrt(p0 * p0 + p1 * p1 + p2 * p2)
     pn = p0 * n0 + p1 * n1 + p2 * n2
-    S[0] = r - fmax
-    S[1] = fmin - pn
-    S[2] = alpha * r - pn
+    S[0], S[1], S[2] = hard_rows(r, pn, alpha, fmin, fmax)
+
+
+@njit(inline=True)
+def hard_rows(r, pn, alpha, fmin, fmax):
+    """The three σ of a hard-finger contact from r = ‖p‖ and pn = n·p [N], as a tuple
+    (for the lane loops of the batch kernels, which keep no scratch arrays)."""
+    return r - fmax, fmin - pn, alpha * r - pn
 
 
 @njit

@@ -24,17 +24,21 @@ import pandas as pd
 
 from gfobench.problems import Grasp
 from gfobench.problems.check import PROFILE_TOL
+from gfobench.problems.contacts import HARD
 from gfobench.problems.grasp import RECORD_FIELDS
 
 from ..frames import force_columns, force_rows
 from . import batch_kernels as B
 from . import kernels as K
+from . import lane_kernels as L
 from .solver import BORDER_GAP, BOX_FLOOR, GRID_STEPS, PROFILE_EPS, BarrierNewton
 
 #: the per-grasp fields of a batch, in :func:`solve_arrays`' order (a Grasp's record
 #: order), with their shapes
 FIELDS = tuple((name, "(N" + ", n" * per_contact + "".join(f", {k}" for k in trailing) + ")")
                for name, trailing, per_contact in RECORD_FIELDS)
+#: the structure with its own lane kernel (:mod:`.lane_kernels`): two hard contacts
+TWO_HARD = np.array([HARD, HARD])
 #: the statuses of a batch, indexed by :func:`_status_index`
 STATUSES = np.array(["optimal", "infeasible", "failed"], dtype="<U10")
 
@@ -149,7 +153,8 @@ def _solve_records(models: np.ndarray, records: np.ndarray, settings: str,
         raise ValueError(f"settings must be one of {sorted(PROFILE_EPS)}, not {settings!r}")
     solver = BarrierNewton(**options)
     threshold = max(1e-6, 10.0 * PROFILE_TOL[settings])
-    codes, forces, V, steps = B.solve_all(
+    kernel = L.solve_two_hard if np.array_equal(models, TWO_HARD) else B.solve_all
+    codes, forces, V, steps = kernel(
         _read_only(records, float), _read_only(models, np.int64), solver.kappa_rel,
         PROFILE_EPS[settings], solver.m, solver.max_reductions, solver.max_iterations,
         solver.safety, GRID_STEPS, BOX_FLOOR, threshold, BORDER_GAP)

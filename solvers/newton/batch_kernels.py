@@ -154,6 +154,30 @@ def procedure(t, kappa, steps, geo, GrT, wr, eps, m_factor, max_reductions, max_
 
 
 @njit
+def solve_one(record, models, kappa_rel, eps, m_factor, max_reductions, max_iter, safety,
+              grid_steps, box_floor, threshold_rel, gap_rel, t, u, scr, work):
+    """One grasp of :func:`solve_all` (its record (13 n + 9,); t (m,) out, the forces or
+    NaN; u (6,), scr, work the shared scratch). Returns (code, V, steps)."""
+    n = models.shape[0]
+    positions, normals, mu, fmin, fmax, weights, torsion, reference_point, wrench = \
+        K.grasp_fields(record, n)
+    code, V, s, kappa = K.barrier_core(
+        positions, normals, models, mu, fmin, fmax, weights, torsion, reference_point,
+        wrench, kappa_rel, eps, max_iter, np.empty(0), t, u, scr, work,
+    )
+    if code == K.NOT_IN_OMEGA:
+        geo, GrT, wr, _, _, _ = K.prepare(record, models)
+        scale = np.max(fmax)
+        code, V, s = procedure(t, kappa, s, geo, GrT, wr, eps, m_factor, max_reductions,
+                               max_iter, safety, grid_steps, box_floor * scale,
+                               threshold_rel * scale, gap_rel * scale)
+    if code != K.OPTIMAL:
+        t[:] = np.nan
+        V = np.nan
+    return code, V, s
+
+
+@njit
 def solve_all(records, models, kappa_rel, eps, m_factor, max_reductions, max_iter, safety,
               grid_steps, box_floor, threshold_rel, gap_rel):
     """``barrier:newton`` on N grasps with the same contact models, each finished here: the
@@ -182,24 +206,10 @@ def solve_all(records, models, kappa_rel, eps, m_factor, max_reductions, max_ite
     u = np.zeros(6)
     scr = K.make_scratch()
     work = K.make_work(n, m)
-    none = np.empty(0)
     for k in range(N):
-        t = forces[k]
-        positions, normals, mu, fmin, fmax, weights, torsion, reference_point, wrench = \
-            K.grasp_fields(records[k], n)
-        code, V, s, kappa = K.barrier_core(
-            positions, normals, models, mu, fmin, fmax, weights, torsion, reference_point,
-            wrench, kappa_rel, eps, max_iter, none, t, u, scr, work,
-        )
-        if code == K.NOT_IN_OMEGA:
-            geo, GrT, wr, _, _, _ = K.prepare(records[k], models)
-            scale = np.max(fmax)
-            code, V, s = procedure(t, kappa, s, geo, GrT, wr, eps, m_factor, max_reductions,
-                                   max_iter, safety, grid_steps, box_floor * scale,
-                                   threshold_rel * scale, gap_rel * scale)
-        if code != K.OPTIMAL:
-            t[:] = np.nan
-            V = np.nan
+        code, V, s = solve_one(records[k], models, kappa_rel, eps, m_factor, max_reductions,
+                               max_iter, safety, grid_steps, box_floor, threshold_rel,
+                               gap_rel, forces[k], u, scr, work)
         codes[k] = code
         values[k] = V
         steps[k] = s
