@@ -36,6 +36,12 @@ from gfobench.problems.sigma import hard_rows
 from . import batch_kernels as B
 from . import kernels as K
 
+#: φ_κ of :mod:`gfobench.problems.cost` (the same source) inlined at numba's IR level, so
+#: that no call is left in the lane loops (a call stops LLVM's loop vectorizer)
+_phi = njit(getattr(phi_at, "py_func", phi_at), inline=True)
+#: α of Coulomb's cone, inlined likewise
+_alpha = njit(getattr(friction_alpha, "py_func", friction_alpha), inline=True)
+
 #: lanes per block
 BLOCK = 64
 #: bisections of the margin search (the bracket of ≈ 2 (‖a₁‖ + fmax₁) shrinks by 2⁻⁵⁶)
@@ -59,62 +65,131 @@ FMAX, WEIGHTS, REFERENCE, WRENCH = (_START[k] for k in ("fmax", "weights", "refe
                                                          "external_wrench"))
 
 
+#: the rows of a block's lane data X (ROWS · BLOCK,), row-major (:func:`_setup`): the
+#: particular solution a (6), the direction e of ker G (3), the normals (6), the weights ω
+#: (6), α, fmin, fmax (2 each), κ̄ and the bracket's half-width
+A, E, NRM, W, ALPHA, FMIN_, FMAX_, KAPPA, HALF = 0, 6, 9, 15, 21, 23, 25, 27, 28
+ROWS = 29
+#: the rows of a block's lane state (:func:`_newton`): y, the bracket [lo, hi] and the
+#: count of Newton steps that moved y
+Y, LO, HI, MOVED = range(4)
+STATE = 4
+
+
 @njit(inline=True)
-def _contact(i, y, l, a, e, nrm, alpha, fmin, fmax):
-    """Contact i (p = a_i ± y e, + for i = 0) of lane l at y: its σ rows and their first
-    and second derivatives in y, (s0, s1, s2, d0, d1, d2, h0, h2) (h1 = 0) [N, N/N, 1/N]."""
-    sign = 1.0 - 2.0 * i
-    ux, uy, uz = sign * e[0, l], sign * e[1, l], sign * e[2, l]
-    px = a[3 * i, l] + y * ux
-    py = a[3 * i + 1, l] + y * uy
-    pz = a[3 * i + 2, l] + y * uz
-    nx, ny, nz = nrm[3 * i, l], nrm[3 * i + 1, l], nrm[3 * i + 2, l]
+def _contact(y, ax, ay, az, ux, uy, uz, nx, ny, nz, alpha, fmin, fmax):
+    """A hard contact with p = a + y u (‖u‖ = 1) at y: its σ rows and their first and
+    second derivatives in y, (s0, s1, s2, d0, d1, d2, h0, h2) (h1 = 0) [N, -, 1/N].
+    Scalars only: the lane loops that call it hold no arrays in it."""
+    px = ax + y * ux
+    py = ay + y * uy
+    pz = az + y * uz
     r = np.sqrt(px * px + py * py + pz * pz)
     pn = px * nx + py * ny + pz * nz
     nu = ux * nx + uy * ny + uz * nz
     ru = (px * ux + py * uy + pz * uz) / r
     r2 = (1.0 - ru * ru) / r
-    s0, s1, s2 = hard_rows(r, pn, alpha[i, l], fmin[i, l], fmax[i, l])
-    return s0, s1, s2, ru, -nu, alpha[i, l] * ru - nu, r2, alpha[i, l] * r2
+    s0, s1, s2 = hard_rows(r, pn, alpha, fmin, fmax)
+    return s0, s1, s2, ru, -nu, alpha * ru - nu, r2, alpha * r2
 
 
 @njit(inline=True)
-def _max_sigma(y, l, a, e, nrm, alpha, fmin, fmax):
-    """max_ij σ_ij of lane l at y and the slope of its row [N, -]."""
-    top = -np.inf
-    slope = 0.0
-    for i in range(2):
-        s0, s1, s2, d0, d1, d2, _, _ = _contact(i, y, l, a, e, nrm, alpha, fmin, fmax)
-        slope = d0 if s0 > top else slope
-        top = max(top, s0)
-        slope = d1 if s1 > top else slope
-        top = max(top, s1)
-        slope = d2 if s2 > top else slope
-        top = max(top, s2)
-    return top, slope
+def _rows(y, X, l, i):
+    """:func:`_contact` for contact i of lane l (u = e for i = 0, −e for i = 1)."""
+    sign = 1.0 - 2.0 * i
+    p = (A + 3 * i) * BLOCK + l
+    e = E * BLOCK + l
+    n = (NRM + 3 * i) * BLOCK + l
+    return _contact(y, X[p], X[p + BLOCK], X[p + 2 * BLOCK], sign * X[e],
+                    sign * X[e + BLOCK], sign * X[e + 2 * BLOCK], X[n], X[n + BLOCK],
+                    X[n + 2 * BLOCK], X[(ALPHA + i) * BLOCK + l], X[(FMIN_ + i) * BLOCK + l],
+                    X[(FMAX_ + i) * BLOCK + l])
 
 
 @njit(inline=True)
-def _cost(y, l, a, e, nrm, alpha, fmin, fmax, w, kappa):
-    """V_κ of lane l at y with its first two derivatives in y [N⁻², N⁻³, N⁻⁴]."""
-    V = 0.0
-    g = 0.0
-    H = 0.0
-    for i in range(2):
-        s0, s1, s2, d0, d1, d2, h0, h2 = _contact(i, y, l, a, e, nrm, alpha, fmin, fmax)
-        f0, f1, f2 = phi_at(s0, kappa[l])
-        V += w[3 * i, l] * f0
-        g += w[3 * i, l] * f1 * d0
-        H += w[3 * i, l] * (f2 * d0 * d0 + f1 * h0)
-        f0, f1, f2 = phi_at(s1, kappa[l])
-        V += w[3 * i + 1, l] * f0
-        g += w[3 * i + 1, l] * f1 * d1
-        H += w[3 * i + 1, l] * f2 * d1 * d1
-        f0, f1, f2 = phi_at(s2, kappa[l])
-        V += w[3 * i + 2, l] * f0
-        g += w[3 * i + 2, l] * f1 * d2
-        H += w[3 * i + 2, l] * (f2 * d2 * d2 + f1 * h2)
+def _top(s0, s1, s2, d0, d1, d2, top, slope):
+    """The larger of (top, slope) and the rows (s_j, d_j): max σ and its row's slope
+    (selects, not ``max``, which the vectorizer does not take)."""
+    slope = d0 if s0 > top else slope
+    top = s0 if s0 > top else top
+    slope = d1 if s1 > top else slope
+    top = s1 if s1 > top else top
+    slope = d2 if s2 > top else slope
+    return (s2 if s2 > top else top), slope
+
+
+@njit(inline=True)
+def _terms(s0, s1, s2, d0, d1, d2, h0, h2, w0, w1, w2, kappa):
+    """Σ_j ω_j φ_κ(σ_j) of one contact with its first two derivatives in y."""
+    f0, g0, H0 = _phi(s0, kappa)
+    f1, g1, H1 = _phi(s1, kappa)
+    f2, g2, H2 = _phi(s2, kappa)
+    V = w0 * f0 + w1 * f1 + w2 * f2
+    g = w0 * g0 * d0 + w1 * g1 * d1 + w2 * g2 * d2
+    H = w0 * (H0 * d0 * d0 + g0 * h0) + w1 * H1 * d1 * d1 + w2 * (H2 * d2 * d2 + g2 * h2)
     return V, g, H
+
+
+@njit(inline=True)
+def _max_sigma(y, X, l):
+    """max_ij σ_ij of lane l at y and the slope of its row [N, -]."""
+    s0, s1, s2, d0, d1, d2, _, _ = _rows(y, X, l, 0)
+    top, slope = _top(s0, s1, s2, d0, d1, d2, -np.inf, 0.0)
+    s0, s1, s2, d0, d1, d2, _, _ = _rows(y, X, l, 1)
+    return _top(s0, s1, s2, d0, d1, d2, top, slope)
+
+
+@njit(inline=True)
+def _cost(y, X, l):
+    """V_κ̄ of lane l at y with its first two derivatives in y [N⁻², N⁻³, N⁻⁴]."""
+    w = W * BLOCK + l
+    kappa = X[KAPPA * BLOCK + l]
+    s0, s1, s2, d0, d1, d2, h0, h2 = _rows(y, X, l, 0)
+    V, g, H = _terms(s0, s1, s2, d0, d1, d2, h0, h2, X[w], X[w + BLOCK], X[w + 2 * BLOCK],
+                     kappa)
+    s0, s1, s2, d0, d1, d2, h0, h2 = _rows(y, X, l, 1)
+    V1, g1, H1 = _terms(s0, s1, s2, d0, d1, d2, h0, h2, X[w + 3 * BLOCK], X[w + 4 * BLOCK],
+                        X[w + 5 * BLOCK], kappa)
+    return V + V1, g + g1, H + H1
+
+
+@njit
+def _bisect(X, S, out, size):
+    """One bisection of every lane's bracket [lo, hi] (rows LO, HI of the state S) on
+    the slope of max σ, into ``out``. A lane loop without calls, branches around stores or
+    writes into the arrays it reads, which LLVM vectorizes."""
+    for l in range(size):
+        lo = S[LO * BLOCK + l]
+        hi = S[HI * BLOCK + l]
+        mid = 0.5 * (lo + hi)
+        _, slope = _max_sigma(mid, X, l)
+        up = slope > 0.0
+        out[HI * BLOCK + l] = mid if up else hi
+        out[LO * BLOCK + l] = lo if up else mid
+
+
+@njit
+def _newton(X, S, out, size):
+    """One Newton step on V_κ̄ of every lane (state S: y, the bracket [lo, hi] of the
+    minimizer, the count of steps that moved y more than STEP_TOL · the half-width), kept
+    in the bracket by bisection where the step leaves it, into ``out`` (vectorized as
+    :func:`_bisect`)."""
+    for l in range(size):
+        y = S[Y * BLOCK + l]
+        lo = S[LO * BLOCK + l]
+        hi = S[HI * BLOCK + l]
+        _, g, H = _cost(y, X, l)
+        up = g > 0.0
+        hi = y if up else hi
+        lo = lo if up else y
+        step = y - g / H
+        inside = step >= lo and step <= hi
+        step = step if inside else 0.5 * (lo + hi)
+        far = abs(step - y) > STEP_TOL * X[HALF * BLOCK + l]
+        out[MOVED * BLOCK + l] = S[MOVED * BLOCK + l] + (1.0 if far else 0.0)
+        out[Y * BLOCK + l] = step
+        out[LO * BLOCK + l] = lo
+        out[HI * BLOCK + l] = hi
 
 
 @njit
@@ -129,74 +204,50 @@ def two_hard(records, kappa_rel, codes, forces, values, steps):
     other lane UNDECIDED.
     """
     N = records.shape[0]
-    a = np.empty((6, BLOCK))
-    e = np.empty((3, BLOCK))
-    nrm = np.empty((6, BLOCK))
-    w = np.empty((6, BLOCK))
-    alpha = np.empty((2, BLOCK))
-    fmin = np.empty((2, BLOCK))
-    fmax = np.empty((2, BLOCK))
-    kappa = np.empty(BLOCK)
-    half = np.empty(BLOCK)
+    X = np.empty(ROWS * BLOCK)
+    S = np.zeros(STATE * BLOCK)
+    out = np.zeros(STATE * BLOCK)
     usable = np.empty(BLOCK, dtype=np.bool_)
-    lo = np.empty(BLOCK)
-    hi = np.empty(BLOCK)
-    y = np.empty(BLOCK)
-    count = np.empty(BLOCK, dtype=np.int64)
     for b0 in range(0, N, BLOCK):
         size = min(BLOCK, N - b0)
         for l in range(size):
-            _setup(records[b0 + l], l, kappa_rel, a, e, nrm, w, alpha, fmin, fmax, kappa,
-                   half, usable)
-            lo[l] = -half[l]
-            hi[l] = half[l]
+            usable[l] = _setup(records[b0 + l], X, l, kappa_rel)
+            S[LO * BLOCK + l] = -X[HALF * BLOCK + l]
+            S[HI * BLOCK + l] = X[HALF * BLOCK + l]
         for _ in range(BISECTIONS):
-            for l in range(size):
-                mid = 0.5 * (lo[l] + hi[l])
-                _, slope = _max_sigma(mid, l, a, e, nrm, alpha, fmin, fmax)
-                up = slope > 0.0
-                hi[l] = mid if up else hi[l]
-                lo[l] = lo[l] if up else mid
+            _bisect(X, S, out, size)
+            S, out = out, S
         live = 0
         for l in range(size):
-            y[l] = 0.5 * (lo[l] + hi[l])
-            top, _ = _max_sigma(y[l], l, a, e, nrm, alpha, fmin, fmax)
-            scale = max(fmax[0, l], fmax[1, l])
-            code = UNDECIDED
-            code = K.INFEASIBLE if usable[l] and top > INFEASIBLE_REL * scale else code
-            codes[b0 + l] = code
-            usable[l] = usable[l] and top < -kappa[l]
+            y = 0.5 * (S[LO * BLOCK + l] + S[HI * BLOCK + l])
+            top, _ = _max_sigma(y, X, l)
+            scale = max(X[FMAX_ * BLOCK + l], X[(FMAX_ + 1) * BLOCK + l])
+            infeasible = usable[l] and top > INFEASIBLE_REL * scale
+            codes[b0 + l] = K.INFEASIBLE if infeasible else UNDECIDED
+            usable[l] = usable[l] and top < -X[KAPPA * BLOCK + l]
             live += usable[l]
-            lo[l] = -half[l]
-            hi[l] = half[l]
-            count[l] = 0
+            S[Y * BLOCK + l] = y
+            S[LO * BLOCK + l] = -X[HALF * BLOCK + l]
+            S[HI * BLOCK + l] = X[HALF * BLOCK + l]
+            S[MOVED * BLOCK + l] = 0.0
         if live:
             for _ in range(NEWTON_STEPS):
-                for l in range(size):
-                    _, g, H = _cost(y[l], l, a, e, nrm, alpha, fmin, fmax, w, kappa)
-                    up = g > 0.0
-                    hi[l] = y[l] if up else hi[l]
-                    lo[l] = lo[l] if up else y[l]
-                    step = y[l] - g / H
-                    inside = step >= lo[l] and step <= hi[l]
-                    step = step if inside else 0.5 * (lo[l] + hi[l])
-                    count[l] += abs(step - y[l]) > STEP_TOL * half[l]
-                    y[l] = step
+                _newton(X, S, out, size)
+                S, out = out, S
         for l in range(size):
             if usable[l]:
-                _finish(y[l], l, a, e, nrm, alpha, fmin, fmax, w, kappa, half, count,
-                        b0 + l, codes, forces, values, steps)
+                _finish(S[Y * BLOCK + l], X, l, S[MOVED * BLOCK + l], b0 + l, codes, forces,
+                        values, steps)
             elif codes[b0 + l] == K.INFEASIBLE:
                 forces[b0 + l, :] = np.nan
                 values[b0 + l] = np.nan
                 steps[b0 + l] = 0
 
 
-@njit(inline=True)
-def _setup(record, l, kappa_rel, a, e, nrm, w, alpha, fmin, fmax, kappa, half, usable):
-    """Lane l's data from a grasp's record: the particular solution a, the direction e of
-    ker G, normals, weights, α, limits, κ̄, the half-width of the bracket and whether the
-    lane can be decided here (w clearly in range(G), distinct contacts)."""
+@njit
+def _setup(record, X, l, kappa_rel):
+    """Lane l's data (the rows of :data:`ROWS`) from a grasp's record; returns whether
+    the lane can be decided here (w clearly in range(G), distinct contacts)."""
     rx, ry, rz = record[REFERENCE], record[REFERENCE + 1], record[REFERENCE + 2]
     fx, fy, fz = record[WRENCH], record[WRENCH + 1], record[WRENCH + 2]
     tx, ty, tz = record[WRENCH + 3], record[WRENCH + 4], record[WRENCH + 5]
@@ -214,43 +265,44 @@ def _setup(record, l, kappa_rel, a, e, nrm, w, alpha, fmin, fmax, kappa, half, u
     L = np.sqrt(L2)
     size = L * (np.sqrt(tx * tx + ty * ty + tz * tz)
                 + np.sqrt(qx * qx + qy * qy + qz * qz) * np.sqrt(fx * fx + fy * fy + fz * fz))
-    usable[l] = L > 0.0 and abs(bx * dx + by * dy + bz * dz) <= RANGE_REL * size
-    a[0, l] = (by * dz - bz * dy) / L2
-    a[1, l] = (bz * dx - bx * dz) / L2
-    a[2, l] = (bx * dy - by * dx) / L2
-    a[3, l] = -fx - a[0, l]
-    a[4, l] = -fy - a[1, l]
-    a[5, l] = -fz - a[2, l]
-    e[0, l], e[1, l], e[2, l] = dx / L, dy / L, dz / L
+    X[A * BLOCK + l] = (by * dz - bz * dy) / L2
+    X[(A + 1) * BLOCK + l] = (bz * dx - bx * dz) / L2
+    X[(A + 2) * BLOCK + l] = (bx * dy - by * dx) / L2
+    X[(A + 3) * BLOCK + l] = -fx - X[A * BLOCK + l]
+    X[(A + 4) * BLOCK + l] = -fy - X[(A + 1) * BLOCK + l]
+    X[(A + 5) * BLOCK + l] = -fz - X[(A + 2) * BLOCK + l]
+    X[E * BLOCK + l], X[(E + 1) * BLOCK + l], X[(E + 2) * BLOCK + l] = dx / L, dy / L, dz / L
     for k in range(6):
-        nrm[k, l] = record[NORMALS + k]
-        w[k, l] = record[WEIGHTS + k]
+        X[(NRM + k) * BLOCK + l] = record[NORMALS + k]
+        X[(W + k) * BLOCK + l] = record[WEIGHTS + k]
     for i in range(2):
-        alpha[i, l] = friction_alpha(record[MU + i])
-        fmin[i, l] = record[FMIN + i]
-        fmax[i, l] = record[FMAX + i]
-    kappa[l] = kappa_rel * min(fmin[0, l], fmin[1, l])
-    half[l] = np.sqrt(a[0, l] ** 2 + a[1, l] ** 2 + a[2, l] ** 2) + fmax[0, l]
+        X[(ALPHA + i) * BLOCK + l] = _alpha(record[MU + i])
+        X[(FMIN_ + i) * BLOCK + l] = record[FMIN + i]
+        X[(FMAX_ + i) * BLOCK + l] = record[FMAX + i]
+    X[KAPPA * BLOCK + l] = kappa_rel * min(X[FMIN_ * BLOCK + l], X[(FMIN_ + 1) * BLOCK + l])
+    a1 = np.sqrt(X[A * BLOCK + l] ** 2 + X[(A + 1) * BLOCK + l] ** 2
+                 + X[(A + 2) * BLOCK + l] ** 2)
+    X[HALF * BLOCK + l] = a1 + X[FMAX_ * BLOCK + l]
+    return L > 0.0 and abs(bx * dx + by * dy + bz * dz) <= RANGE_REL * size
 
 
-@njit(inline=True)
-def _finish(y, l, a, e, nrm, alpha, fmin, fmax, w, kappa, half, count, k, codes, forces,
-            values, steps):
+@njit
+def _finish(y, X, l, moved, k, codes, forces, values, steps):
     """A last Newton step of lane l, the convergence test and Proposition 2: OPTIMAL with
     the forces, V_0 and the steps into row k, or UNDECIDED."""
-    _, g, H = _cost(y, l, a, e, nrm, alpha, fmin, fmax, w, kappa)
+    _, g, H = _cost(y, X, l)
     step = g / H
     y -= step
-    top, _ = _max_sigma(y, l, a, e, nrm, alpha, fmin, fmax)
-    if not (abs(step) <= STEP_TOL * half[l] and top < -kappa[l]):
+    top, _ = _max_sigma(y, X, l)
+    if not (abs(step) <= STEP_TOL * X[HALF * BLOCK + l] and top < -X[KAPPA * BLOCK + l]):
         return
-    V, _, _ = _cost(y, l, a, e, nrm, alpha, fmin, fmax, w, kappa)
+    V, _, _ = _cost(y, X, l)
     codes[k] = K.OPTIMAL
     values[k] = V
-    steps[k] = count[l] + 1
+    steps[k] = int(moved) + 1
     for c in range(3):
-        forces[k, c] = a[c, l] + y * e[c, l]
-        forces[k, 3 + c] = a[3 + c, l] - y * e[c, l]
+        forces[k, c] = X[(A + c) * BLOCK + l] + y * X[(E + c) * BLOCK + l]
+        forces[k, 3 + c] = X[(A + 3 + c) * BLOCK + l] - y * X[(E + c) * BLOCK + l]
 
 
 @njit
