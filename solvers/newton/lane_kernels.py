@@ -44,10 +44,11 @@ _alpha = njit(getattr(friction_alpha, "py_func", friction_alpha), inline=True)
 
 #: lanes per block
 BLOCK = 64
-#: bisections of the margin search (the bracket of ≈ 2 (‖a₁‖ + fmax₁) shrinks by 2⁻⁵⁶)
-BISECTIONS = 56
+#: bisections of the margin search (the bracket of ≈ 2 (‖a₁‖ + fmax₁) shrinks by 2⁻³⁶, to
+#: ≈ 1e-9 fmax: a start for Newton and M for the coarse tests of the module docstring)
+BISECTIONS = 36
 #: Newton steps of every lane before the convergence test
-NEWTON_STEPS = 10
+NEWTON_STEPS = 8
 #: a lane's last Newton step must be below this, relative to the bracket's half-width
 STEP_TOL = 1e-9
 #: the relative range residual |b·d| / (‖d‖ (‖τ‖ + ‖c₂ − r‖ ‖f‖)) a lane accepts as w ∈
@@ -87,8 +88,9 @@ def _contact(y, ax, ay, az, ux, uy, uz, nx, ny, nz, alpha, fmin, fmax):
     r = np.sqrt(px * px + py * py + pz * pz)
     pn = px * nx + py * ny + pz * nz
     nu = ux * nx + uy * ny + uz * nz
-    ru = (px * ux + py * uy + pz * uz) / r
-    r2 = (1.0 - ru * ru) / r
+    inv = 1.0 / r
+    ru = (px * ux + py * uy + pz * uz) * inv
+    r2 = (1.0 - ru * ru) * inv
     s0, s1, s2 = hard_rows(r, pn, alpha, fmin, fmax)
     return s0, s1, s2, ru, -nu, alpha * ru - nu, r2, alpha * r2
 
