@@ -135,15 +135,15 @@ def solve_arrays(models, positions, normals, mu, fmin, fmax, weights, torsion, r
     given = (positions, normals, mu, fmin, fmax, weights, torsion, reference_point,
              external_wrench)
     N = np.shape(positions)[0] if np.ndim(positions) else 0
-    parts = []
+    arrays = []
     for (name, trailing, per_contact), values in zip(RECORD_FIELDS, given, strict=True):
-        array = np.asarray(values, dtype=float)
+        array = np.ascontiguousarray(values, dtype=float)
         shape = (N, *((n,) if per_contact else ()), *trailing)
         if array.shape != shape:
             raise ValueError(f"solve_arrays: {name} must have shape {shape} (N = {N}, "
                              f"n = {n}), not {array.shape}")
-        parts.append(array.reshape(N, -1))
-    return _solve_records(models, np.concatenate(parts, axis=1), settings, options)
+        arrays.append(array)
+    return _solve_records(models, B.pack_records(*arrays), settings, options)
 
 
 def _solve_records(models: np.ndarray, records: np.ndarray, settings: str,

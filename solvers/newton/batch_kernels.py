@@ -214,3 +214,25 @@ def solve_all(records, models, kappa_rel, eps, m_factor, max_reductions, max_ite
         values[k] = V
         steps[k] = s
     return codes, forces, values, steps
+
+
+@njit
+def pack_records(positions, normals, mu, fmin, fmax, weights, torsion, reference_point,
+                 wrench):
+    """The records (N, 13 n + 9) of N grasps given as a struct of arrays (the fields of
+    :func:`.kernels.grasp_fields` with a leading N), written through the record's own
+    field views (one pass; ``np.concatenate`` along rows costs ≈ 0.4 µs a grasp)."""
+    N, n = mu.shape
+    records = np.empty((N, 13 * n + 9))
+    for k in range(N):
+        P, Nn, M, F0, F1, Wt, Tq, R, Wr = K.grasp_fields(records[k], n)
+        P[:, :] = positions[k]
+        Nn[:, :] = normals[k]
+        M[:] = mu[k]
+        F0[:] = fmin[k]
+        F1[:] = fmax[k]
+        Wt[:, :] = weights[k]
+        Tq[:] = torsion[k]
+        R[:] = reference_point[k]
+        Wr[:] = wrench[k]
+    return records
