@@ -2,14 +2,22 @@
 
 from __future__ import annotations
 
+import json
+import os
+import platform
+import subprocess
+import sys
+
 import numpy as np
 import oracle
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from gfobench.problems import instances
 from gfobench.problems.check import check
 from gfobench.solvers import get
-from gfobench.solvers.newton.batch import FIELDS, solve_arrays, solve_batch
+from gfobench.solvers.newton.batch import FIELDS, TWO_HARD, solve_arrays, solve_batch
 
 
 def mixed_grasps() -> list:
@@ -27,24 +35,56 @@ def mixed_grasps() -> list:
     return grasps
 
 
-def test_batch_and_single_solves_agree():
-    grasps = mixed_grasps()
-    batch = solve_batch(grasps)
+def assert_single_answers(grasps, batch):
+    """Every row of ``batch`` is ``barrier:newton``'s answer for its grasp: the same status,
+    forces within 1e-10 of the largest force (bitwise and the same Newton steps from the
+    general compiled loop, which runs the single solver's kernels), NaN rows where there
+    are none, and the checker passes them. Returns the statuses seen."""
     solver = get("barrier:newton")
     statuses = set()
     for k, grasp in enumerate(grasps):
         single = solver.solve(grasp)
         statuses.add(single.status)
         assert batch.status[k] == single.status, grasp.name
-        assert batch.iterations[k] == (single.iterations or 0)
+        general = not np.array_equal(grasp.models, TWO_HARD)
+        if general:
+            assert batch.iterations[k] == (single.iterations or 0)
         if single.forces is None:
-            assert batch.forces[k] is None and np.isnan(batch.objective[k])
+            assert np.isnan(batch.forces[k]).all() and np.isnan(batch.objective[k])
             continue
         scale = np.max(np.abs(single.forces))
-        assert np.max(np.abs(batch.forces[k] - single.forces)) <= 1e-12 * scale
-        assert batch.objective[k] == pytest.approx(single.objective, rel=1e-12)
-        assert check(grasp, batch.forces[k]).passed
-    assert statuses == {"optimal", "infeasible", "failed"}
+        error = np.max(np.abs(batch.forces[k, : grasp.size] - single.forces))
+        assert error <= (1e-12 if general else 1e-10) * scale, grasp.name
+        assert batch.objective[k] == pytest.approx(single.objective,
+                                                   rel=1e-12 if general else 1e-9)
+        assert check(grasp, batch.forces[k, : grasp.size]).passed
+    return statuses
+
+
+def test_batch_and_single_solves_agree():
+    grasps = mixed_grasps()
+    batch = solve_batch(grasps)
+    assert batch.forces.shape == (len(grasps), max(g.size for g in grasps))
+    assert assert_single_answers(grasps, batch) == {"optimal", "infeasible", "failed"}
+
+
+@settings(max_examples=20, deadline=None)
+@given(seed=st.integers(0, 10_000), infeasible=st.floats(0.0, 1.0))
+def test_two_hard_contacts_agree_with_the_single_solver(seed, infeasible):
+    """The lane kernel (two hard contacts), with a share of overloads: random two-disk
+    loads (feasible up to ≈ 8 N down, overloads 14–30 N) and random two-hard-contact grasps
+    of the oracle under loads 0–40 N."""
+    rng = np.random.default_rng(seed)
+    count = 12
+    wrenches = np.zeros((count, 6))
+    wrenches[:, 0] = rng.uniform(-3.0, 3.0, count)
+    heavy = rng.random(count) < infeasible
+    wrenches[:, 2] = -np.where(heavy, rng.uniform(14.0, 30.0, count),
+                               rng.uniform(0.0, 8.0, count))
+    grasps = instances.build("twodisk-rest").with_wrenches(wrenches)
+    grasps += [oracle.loaded_grasp(seed + k, ["hard", "hard"], float(rng.uniform(0.0, 40.0)))
+               for k in range(4)]
+    assert_single_answers(grasps, solve_batch(grasps))
 
 
 def test_struct_of_arrays_input():
@@ -59,13 +99,13 @@ def test_struct_of_arrays_input():
     assert list(result.status) == ["optimal"] * len(loads)
     for k, w in enumerate(wrenches):
         single = get("barrier:newton").solve(base.with_wrench(w))
-        assert np.allclose(result.forces[k], single.forces, rtol=0, atol=1e-12)
+        assert np.allclose(result.forces[k], single.forces, rtol=0, atol=1e-10 * 10.0)
     assert arrays["external_wrench"].flags.writeable, "the caller's arrays stay writable"
 
 
 def test_an_empty_batch():
     result = solve_batch([])
-    assert result.status.shape == (0,) and result.forces == []
+    assert result.status.shape == (0,) and result.forces.shape[0] == 0
 
 
 def test_options_reach_the_batch():
@@ -75,3 +115,67 @@ def test_options_reach_the_batch():
     wide = solve_batch([grasp], kappa_rel=2.0)
     assert wide.status[0] == "optimal"
     assert np.allclose(wide.forces[0], tight.forces[0], atol=1e-9)
+
+
+def test_struct_of_arrays_refuses_a_wrong_shape():
+    base = instances.build("twodisk-rest")
+    arrays = {name: np.repeat(getattr(base, name)[None], 3, axis=0) for name, _ in FIELDS}
+    arrays["fmin"] = arrays["fmin"][:, :1]
+    with pytest.raises(ValueError, match=r"fmin must have shape \(3, 2\)"):
+        solve_arrays(base.models, **arrays)
+    with pytest.raises(ValueError, match="settings must be one of"):
+        solve_batch([base], settings="fast")
+
+
+PLAIN = """
+import json
+import numpy as np
+from gfobench.problems import instances
+from gfobench.solvers.newton.batch import solve_batch
+rest = instances.build("twodisk-rest")
+loads = rest.with_wrenches([[1.0, 0, -5.0, 0, 0, 0], [0, 0, -20.0, 0, 0, 0],
+                            [0, 0, 0, 0.1, 0, 0]])
+batch = solve_batch(loads + [instances.build("nosecone")])
+print(json.dumps([batch.status.tolist(), np.nan_to_num(batch.forces, nan=-1.0).tolist(),
+                  batch.iterations.tolist()]))
+"""
+
+
+def test_compiled_and_plain_numpy_batches_agree():
+    """The batch kernels (lane kernel, general loop, the procedure) are one source: with
+    NUMBA_DISABLE_JIT=1 they run as numpy and give the same answers."""
+    runs = {}
+    for jit in ("0", "1"):
+        env = dict(os.environ, NUMBA_DISABLE_JIT=jit)
+        done = subprocess.run([sys.executable, "-c", PLAIN], env=env, capture_output=True,
+                              text=True, check=True)
+        runs[jit] = json.loads(done.stdout.strip().splitlines()[-1])
+    (status, forces, steps), (status1, forces1, steps1) = runs["0"], runs["1"]
+    assert status == status1 and status[:3] == ["optimal", "infeasible", "infeasible"]
+    assert steps == steps1
+    np.testing.assert_allclose(forces, forces1, rtol=0, atol=1e-12)
+
+
+VECTORIZED = """
+import re
+import numpy as np
+from gfobench.solvers.newton import lane_kernels as L
+X = np.ones(L.ROWS * L.BLOCK)
+S = np.ones(L.STATE * L.BLOCK)
+for kernel in (L._bisect, L._newton):
+    kernel(X, S, S.copy(), L.BLOCK)
+    asm = kernel.inspect_asm(kernel.signatures[0])
+    print(kernel.__name__, len(re.findall(r"\\bv?sqrtpd\\b", asm)))
+"""
+
+
+@pytest.mark.skipif(platform.machine() not in ("x86_64", "AMD64"), reason="x86 assembly")
+def test_the_lane_loops_compile_to_packed_arithmetic(tmp_path):
+    """LLVM vectorizes the lane loops: their machine code takes square roots of packed
+    doubles (sqrtpd), which scalar code never does (a fresh cache: numba shows no
+    assembly of cached code)."""
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path), NUMBA_DISABLE_JIT="0")
+    done = subprocess.run([sys.executable, "-c", VECTORIZED], env=env, capture_output=True,
+                          text=True, check=True)
+    packed = dict(line.split() for line in done.stdout.strip().splitlines())
+    assert int(packed["_bisect"]) > 0 and int(packed["_newton"]) > 0
