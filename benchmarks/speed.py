@@ -262,13 +262,12 @@ def batch_rates(count: int, repeats: int = 5, seed: int = 0) -> dict:
         soa = solve_arrays(base.models, **arrays)
         arrays_s.append(time.perf_counter() - start)
     result = results[0]
-    passed = sum(check(g, t).passed for g, t in zip(grasps, result.forces, strict=True)
-                 if t is not None)
+    passed = sum(check(g, t).passed for g, t, s in
+                 zip(grasps, result.forces, result.status, strict=True) if s == "optimal")
     return {"count": count, "repeats": repeats,
             "optimal": int(np.sum(result.status == "optimal")),
             "checker_passed": int(passed),
-            "agree": bool(all(np.array_equal(a, b) for a, b in
-                              zip(result.forces, soa.forces, strict=True))),
+            "agree": bool(np.array_equal(result.forces, soa.forces, equal_nan=True)),
             "grasps_per_s": count / float(np.median(grasps_s)),
             "arrays_per_s": count / float(np.median(arrays_s)),
             "loads_per_s": count / float(np.median(build_s)),
@@ -276,12 +275,56 @@ def batch_rates(count: int, repeats: int = 5, seed: int = 0) -> dict:
             "arrays_per_s_range": [count / max(arrays_s), count / min(arrays_s)]}
 
 
+def batch_mix_rates(count: int, repeats: int = 5, seed: int = 1) -> list[dict]:
+    """Rows of solve_arrays rates [solves/s, CPU time of one core] for the structures the
+    batch chooses kernels for: two-disk loads with 60 % overloads (vertical 14–30 N, the
+    rest as in :func:`batch_rates`; the lane kernel and the procedure in compiled code)
+    and hard n = 8 sphere grasps (the general compiled loop) under 0–1.5 times the
+    half-load member's wrench. Medians over ``repeats`` calls; the statuses and the
+    checker's verdict on every force vector of the first call (untimed)."""
+    from gfobench.benchmarks import load_ratio
+    from gfobench.problems.grasp import split_records
+
+    rng = np.random.default_rng(seed)
+    rest = instances.build("twodisk-rest")
+    wrenches = np.zeros((count, 6))
+    wrenches[:, 0] = rng.uniform(-3.0, 3.0, count)
+    heavy = rng.random(count) < 0.6
+    wrenches[:, 2] = -np.where(heavy, rng.uniform(14.0, 30.0, count),
+                               rng.uniform(0.0, 8.0, count))
+    sphere = load_ratio.build(sphere_member(8))
+    cases = [("two-disk, 60 % overloads", rest, wrenches),
+             (f"{sphere.name} (n = 8, hard)", sphere,
+              sphere.external_wrench[None] * rng.uniform(0.0, 1.5, (count, 1)))]
+    rows = []
+    for label, base, loads in cases:
+        grasps = base.with_wrenches(loads)
+        records = np.stack([g.record for g in grasps])
+        arrays = split_records(records, base.n_contacts)
+        solve_arrays(base.models, **{k: v[:10] for k, v in arrays.items()})
+        times, results = [], []
+        for _ in range(repeats):
+            start = time.process_time()
+            results.append(solve_arrays(base.models, **arrays))
+            times.append(time.process_time() - start)
+        result = results[0]
+        passed = sum(check(g, t).passed for g, t, s in
+                     zip(grasps, result.forces, result.status, strict=True) if s == "optimal")
+        rows.append({"case": label, "count": count,
+                     "statuses": {s: int(np.sum(result.status == s))
+                                  for s in np.unique(result.status)},
+                     "checker_passed": int(passed),
+                     "per_s": count / float(np.median(times)),
+                     "per_s_range": [count / max(times), count / min(times)]})
+    return rows
+
+
 def _ms(seconds: float | None) -> str:
     return "—" if seconds is None else f"{seconds * 1e3:9.3f}"
 
 
 def report(rows: list[dict], slope: float, tracking: dict, batch: dict,
-           infeasible: list[dict], infeasible_slope: dict) -> str:
+           infeasible: list[dict], infeasible_slope: dict, mix: list[dict]) -> str:
     """The figures as a plain-text table."""
     lines = ["single solves [ms]          n  newton  iters  per step   clarabel   direct"
              "   clarabel/newton   cold caches: newton  ratio"]
@@ -314,6 +357,12 @@ def report(rows: list[dict], slope: float, tracking: dict, batch: dict,
                  f"{batch['repeats']} calls: {batch['grasps_per_s']:,.0f} solves/s from "
                  f"Grasps ({low:,.0f}–{high:,.0f}), {batch['arrays_per_s']:,.0f} from arrays; "
                  f"inputs built by with_wrenches: {batch['loads_per_s']:,.0f} loads/s")
+    for r in mix:
+        low, high = r["per_s_range"]
+        statuses = ", ".join(f"{v} {k}" for k, v in r["statuses"].items())
+        lines.append(f"batch from arrays, {r['case']}: {r['count']} grasps ({statuses}; "
+                     f"{r['checker_passed']} optimal pass the checker): "
+                     f"{r['per_s']:,.0f} solves/s CPU ({low:,.0f}–{high:,.0f})")
     return "\n".join(lines)
 
 
@@ -331,12 +380,13 @@ def main(argv: list[str] | None = None) -> None:
     infeasible_slope = infeasible_slopes(infeasible)
     tracking = tracking_times()
     batch = batch_rates(args.batch, args.batch_repeats)
-    print(report(rows, slope, tracking, batch, infeasible, infeasible_slope))
+    mix = batch_mix_rates(args.batch, args.batch_repeats)
+    print(report(rows, slope, tracking, batch, infeasible, infeasible_slope, mix))
     if args.json:
         with open(args.json, "w") as handle:
             json.dump({"single": rows, "step_slope": slope, "infeasible": infeasible,
                        "infeasible_slopes": infeasible_slope, "tracking": tracking,
-                       "batch": batch}, handle, indent=2)
+                       "batch": batch, "batch_mix": mix}, handle, indent=2)
 
 
 if __name__ == "__main__":

@@ -93,8 +93,7 @@ def test_batch_to_frame_round_trips():
     assert back.status.tolist() == batch.status.tolist()
     np.testing.assert_array_equal(back.objective, batch.objective)
     np.testing.assert_array_equal(back.iterations, batch.iterations)
-    for t, u in zip(back.forces, batch.forces, strict=True):
-        assert (t is None and u is None) or np.array_equal(t, u)
+    np.testing.assert_array_equal(back.forces, batch.forces)  # NaN rows included
     assert list(batch.to_frame().columns[3:5]) == ["t0", "t1"]
 
 
