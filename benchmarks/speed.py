@@ -34,7 +34,9 @@ Run ``python -m gfobench.benchmarks.speed [--repeats R] [--batch N] [--batch-rep
   :func:`gfobench.solvers.newton.batch.solve_arrays` on their struct of arrays, solves per
   second on one core, the median over ``--batch-repeats`` calls (each call solves all N
   from scratch: nothing is kept between calls); every force vector returned by the
-  first call is then judged by the checker (not timed).
+  first call is then judged by the checker (not timed). Beside it, ``solve_arrays`` in
+  CPU time of the one core on two-disk loads with 60 % overloads and on hard n = 8 sphere
+  grasps (:func:`batch_mix_rates`), with the statuses and the checker's verdicts.
 """
 
 from __future__ import annotations
