@@ -12,8 +12,7 @@ import scipy.sparse as sp
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from gfobench.benchmarks import conic_bounds as CB
-from gfobench.benchmarks import references
+from gfobench.benchmarks import conic_bounds, references
 from gfobench.problems.check import check, convexity_bound, kernel_basis
 from gfobench.problems.conic import conic_constraints
 from gfobench.problems.instances import build
@@ -52,7 +51,7 @@ def test_the_dual_bound_is_tight_at_clarabels_duals(fivefinger_duals, formulatio
     grasp, solved = fivefinger_duals
     P, q, data, x, z = solved[formulation]
     value = objective_value(formulation, grasp, x[: data.n_t])
-    lower = CB.dual_lower_bound(grasp, data, P, q, x, z)
+    lower = conic_bounds.dual_lower_bound(grasp, data, P, q, x, z)
     assert lower <= value * (1 + 1e-9)
     assert value - lower <= 1e-8 * abs(value)
 
@@ -68,13 +67,13 @@ def test_the_dual_bound_holds_for_any_duals(fivefinger_duals, formulation, seed,
     rng = np.random.default_rng(seed)
     z2 = z + size * np.max(np.abs(z)) * rng.standard_normal(z.shape)
     x2 = x + size * np.max(np.abs(x)) * rng.standard_normal(x.shape)
-    lower = CB.dual_lower_bound(grasp, data, P, q, x2, z2)
+    lower = conic_bounds.dual_lower_bound(grasp, data, P, q, x2, z2)
     assert lower <= optimum + 1e-9 * abs(optimum)
 
 
 def test_dual_cone_point_lands_in_the_dual_cone():
     data = conic_constraints(build("twodisk-soft"), margin=None)
-    z = CB.dual_cone_point(data, np.random.default_rng(3).standard_normal(len(data.b)))
+    z = conic_bounds.dual_cone_point(data, np.random.default_rng(3).standard_normal(len(data.b)))
     row = 0
     for kind, dim in data.cones:
         block = z[row : row + dim]
@@ -89,7 +88,7 @@ def test_the_dual_bound_refuses_other_variables():
     grasp = build("fivefinger")
     data = conic_constraints(grasp, margin="each")
     with pytest.raises(ValueError, match="forces, the bound variable τ and one shared"):
-        CB.dual_lower_bound(grasp, data, sp.csc_matrix((data.n_var, data.n_var)),
+        conic_bounds.dual_lower_bound(grasp, data, sp.csc_matrix((data.n_var, data.n_var)),
                             np.zeros(data.n_var), np.zeros(data.n_var), np.zeros(len(data.b)))
 
 

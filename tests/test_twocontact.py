@@ -11,9 +11,7 @@ from hypothesis import strategies as st
 from gfobench.problems import Contact, Grasp, equilibrium, instances
 from gfobench.problems.check import check
 from gfobench.solvers import get
-from gfobench.solvers.newton import kernels
-from gfobench.solvers.newton import solver as S
-from gfobench.solvers.newton import twocontact_kernels as TC
+from gfobench.solvers.newton import kernels, solver, twocontact_kernels
 
 NO_WARM = np.empty(0)
 
@@ -48,10 +46,10 @@ def two_finger(seed: int, load: float, outside: bool) -> Grasp:
        profile=st.sampled_from(["default", "high"]))
 def test_the_closed_form_path_gives_the_general_answers(seed, load, outside, profile):
     grasp = two_finger(seed, load, outside)
-    eps = S.SETTINGS_EPS[profile]
+    eps = solver.SETTINGS_EPS[profile]
     args = (grasp.record, grasp.models, 1e-2, eps, 200, NO_WARM)
     general = kernels.barrier_solve(*args)
-    special = TC.two_hard_solve(*args)
+    special = twocontact_kernels.two_hard_solve(*args)
     event({kernels.OPTIMAL: "optimal", kernels.OUTSIDE_RANGE: "outside range",
            kernels.NOT_IN_OMEGA: "not in Ω (the procedure goes on)"}.get(general[0], "failed"))
     assert special[0] == general[0]
@@ -72,7 +70,7 @@ def test_the_closed_form_reduction_is_the_svd_reduction(seed, load):
     outside = seed % 2 == 1
     grasp = two_finger(seed, load, outside)
     GrT, wr, t_p = np.empty((6, 5)), np.empty(5), np.empty(6)
-    ok, residual = TC.two_hard_reduction(grasp.positions, grasp.reference_point,
+    ok, residual = twocontact_kernels.two_hard_reduction(grasp.positions, grasp.reference_point,
                                          grasp.external_wrench, GrT, wr, t_p)
     assert ok
     rank, Gr, wr_svd, tp_svd, residual_svd, _, _ = equilibrium.reduce_equilibrium(
@@ -88,8 +86,8 @@ def test_the_closed_form_reduction_is_the_svd_reduction(seed, load):
 
 def test_the_solver_picks_the_closed_form_for_two_hard_contacts_only():
     twodisk = instances.build("twodisk-rest")
-    assert S.fast_kernel(twodisk) is TC.two_hard_solve
-    assert S.fast_kernel(instances.build("twodisk-soft")) is kernels.barrier_solve
+    assert solver.fast_kernel(twodisk) is twocontact_kernels.two_hard_solve
+    assert solver.fast_kernel(instances.build("twodisk-soft")) is kernels.barrier_solve
     result = get("barrier:newton").solve(twodisk)
     assert result.status == "optimal" and check(twodisk, result.forces).passed
 
@@ -102,9 +100,9 @@ def test_coincident_contacts_take_the_general_path():
                  weights=grasp.weights, torsion=grasp.torsion)
     args = (same.record, same.models, 1e-2, 1e-10, 200, NO_WARM)
     GrT, wr, t_p = np.empty((6, 5)), np.empty(5), np.empty(6)
-    assert not TC.two_hard_reduction(same.positions, same.reference_point,
+    assert not twocontact_kernels.two_hard_reduction(same.positions, same.reference_point,
                                       same.external_wrench, GrT, wr, t_p)[0]
-    general, special = kernels.barrier_solve(*args), TC.two_hard_solve(*args)
+    general, special = kernels.barrier_solve(*args), twocontact_kernels.two_hard_solve(*args)
     assert special[0] == general[0]
     assert np.array_equal(special[1], general[1])
 

@@ -1,6 +1,7 @@
 """Compiled kernels of the barrier/Newton solvers and the batch solver: the start, damped
 Newton on V_κ with its loose phase, the fast path of ``barrier:newton`` (one grasp, no
-Python in between), the batch loop and the pieces of the Python-side procedure.
+Python in between) and the pieces of the procedure that the single solver (Python) and
+the batch (:mod:`.batch_kernels`) run.
 
 Everything here is written once in the numpy subset numba compiles (``@njit(cache=True)``
 through :func:`gfobench.problems._jit.njit`); with ``NUMBA_DISABLE_JIT=1`` the same source
@@ -376,43 +377,6 @@ def barrier_solve(record, models, kappa_rel, eps, max_iter, warm):
     return code, t, V, steps, kappa, u
 
 
-@njit
-def barrier_batch(positions, normals, models, mu, fmin, fmax, weights, torsion,
-                  reference_point, wrench, kappa_rel, eps, max_iter):
-    """:func:`barrier_core` over N grasps with the same contact models, one workspace.
-
-    Parameters
-    ----------
-    positions, normals : (N, n, 3);  models : (n,);  mu, fmin, fmax, torsion : (N, n);
-    weights : (N, n, 3);  reference_point : (N, 3);  wrench : (N, 6).
-
-    Returns
-    -------
-    codes (N,), forces (N, m), V (N,), steps (N,).
-    """
-    N, n = mu.shape
-    m = equilibrium.contact_offsets(models)[-1]
-    codes = np.empty(N, dtype=np.int64)
-    forces = np.empty((N, m))
-    values = np.empty(N)
-    steps = np.empty(N, dtype=np.int64)
-    u = np.zeros(6)
-    scr = make_scratch()
-    work = make_work(n, m)
-    none = np.empty(0)
-    for k in range(N):
-        code, V, s, kappa = barrier_core(
-            positions[k], normals[k], models, mu[k], fmin[k], fmax[k], weights[k],
-            torsion[k], reference_point[k], wrench[k], kappa_rel, eps, max_iter, none,
-            forces[k], u, scr, work,
-        )
-        codes[k] = code
-        values[k] = V
-        steps[k] = s
-    return codes, forces, values, steps
-
-
-# -- pieces for the Python-side procedure (Proposition 3, phase I, tracking) ------------
 @njit
 def prepare(record, models):
     """The reduced problem of a grasp given by its record and contact models: (geo, GrT,

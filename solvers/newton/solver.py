@@ -83,8 +83,7 @@ from gfobench.problems.cost import KAPPA_REL
 from .. import common
 from ..base import Backend, Result, Solver
 from ..options import Option
-from . import kernels, phase1_kernels
-from . import twocontact_kernels as TC
+from . import kernels, phase1_kernels, twocontact_kernels
 
 #: the stopping rule λ² ≤ 2·eps·V of each accuracy level
 SETTINGS_EPS = {"low": 1e-6, "default": 1e-10, "high": 1e-14}
@@ -113,7 +112,7 @@ _NO_BOX = (np.empty(0, dtype=np.int64), np.empty(0, dtype=np.int64), np.empty(0)
 BOX_FLOOR = 1e-6
 #: the fast path's kernel per structure (:attr:`Grasp.structure`) where a fixed-size one
 #: exists; every other grasp takes :func:`kernels.barrier_solve`
-SPECIAL_KERNELS = {(HARD, HARD): TC.two_hard_solve}
+SPECIAL_KERNELS = {(HARD, HARD): twocontact_kernels.two_hard_solve}
 #: the pre-bound entry points of the fast path's kernels (:func:`bound_entry`)
 _ENTRIES: dict = {}
 
