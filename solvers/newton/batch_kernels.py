@@ -13,6 +13,7 @@ the certificate of an ``infeasible`` verdict is not formed (a batch reports stat
 
 import numpy as np
 
+from gfobench.problems import equilibrium
 from gfobench.problems._jit import njit
 
 from . import kernels, phase1_kernels
@@ -197,7 +198,7 @@ def solve_all(records, models, kappa_rel, eps, m_factor, max_reductions, max_ite
     """
     N = records.shape[0]
     n = models.shape[0]
-    m = kernels.eq.contact_offsets(models)[-1]
+    m = equilibrium.contact_offsets(models)[-1]
     codes = np.empty(N, dtype=np.int64)
     forces = np.empty((N, m))
     values = np.empty(N)
