@@ -489,10 +489,14 @@ def report(figures: dict) -> str:
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeats", type=int, default=21)
-    parser.add_argument("--batch", type=int, default=100_000)
-    parser.add_argument("--batch-repeats", type=int, default=5)
-    parser.add_argument("--infeasible-repeats", type=int, default=5)
+    parser.add_argument("--repeats", type=int, default=21,
+                        help="solves per instance and regime of the single-solve rows (median)")
+    parser.add_argument("--batch", type=int, default=100_000,
+                        help="grasps per batch call of the batch rows")
+    parser.add_argument("--batch-repeats", type=int, default=5,
+                        help="batch calls per batch row (median)")
+    parser.add_argument("--infeasible-repeats", type=int, default=5,
+                        help="solves per infeasible member and solver (median)")
     parser.add_argument("--json", help="also write the figures to this file")
     args = parser.parse_args(argv)
     figures: dict = {}
