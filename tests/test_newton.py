@@ -24,7 +24,7 @@ from gfobench.problems.cost import phi_at
 from gfobench.problems.grasp import RECORD_FIELDS
 from gfobench.solvers import get
 from gfobench.solvers.newton import kernels
-from gfobench.solvers.newton.solver import cost_in_y, kernel_coordinates
+from gfobench.solvers.newton.solver import cost_in_y
 
 SOLVERS = ("barrier:newton", "barrier:newton-phase1")
 #: relative agreement with the oracle (the issue's targets)
@@ -173,7 +173,7 @@ def test_the_free_components_of_t_are_coordinates_of_ker_g(models, seed):
     grasp = oracle.loaded_grasp(seed, models, 1.0)
     GrT = np.ascontiguousarray(grasp.equilibrium.Gr.T)
     m, r = GrT.shape
-    free = kernel_coordinates(GrT)
+    free = kernels.kernel_coordinates(GrT)
     assert len(free) == m - r and np.all(np.diff(free) > 0)
     basic = np.setdiff1d(np.arange(m), free)
     assert np.linalg.svd(GrT[basic], compute_uv=False).min() > 1e-3

@@ -24,50 +24,6 @@ UNDETERMINED = 12
 
 
 @njit
-def kernel_coordinates(GrT):
-    """Coordinates of ker G that are components of t: the complement of r pivot columns
-    of Gr chosen by Gaussian elimination with complete pivoting (O(m r²), r ≤ 6; the
-    first largest pivot in row-major order, as ``np.argmax`` picks it).
-
-    Parameters
-    ----------
-    GrT : (m, r) the transposed row-reduced G (orthonormal columns).
-
-    Returns
-    -------
-    (m − r,) int64, the free components' indices, ascending.
-    """
-    m, r = GrT.shape
-    M = np.ascontiguousarray(GrT.T).copy()
-    free = np.ones(m, dtype=np.bool_)
-    factor = np.empty(r)
-    for k in range(r):
-        best = -1.0
-        row = k
-        col = 0
-        for i in range(k, r):
-            for j in range(m):
-                v = abs(M[i, j]) if free[j] else 0.0
-                if v > best:
-                    best = v
-                    row = i
-                    col = j
-        for j in range(m):
-            M[k, j], M[row, j] = M[row, j], M[k, j]
-        pivot = M[k, col]
-        for j in range(m):
-            M[k, j] /= pivot
-        for i in range(r):
-            factor[i] = M[i, col]
-        for i in range(r):
-            if i != k:
-                for j in range(m):
-                    M[i, j] -= factor[i] * M[k, j]
-        free[col] = False
-    return np.flatnonzero(free)
-
-
-@njit
 def box_test(t, kappa, geo, GrT, wr, free, eps, m_factor, max_iter, safety, grid_steps,
              box_floor, threshold, gap_tol):
     """Proposition 3 at κ: the Δk grid ξ_j = κ m^(−j/grid_steps), then phase I restricted
@@ -75,7 +31,7 @@ def box_test(t, kappa, geo, GrT, wr, free, eps, m_factor, max_iter, safety, grid
 
     Parameters
     ----------
-    t : (m,) the V_κ minimizer [N] (read);  free : (m − r,) :func:`kernel_coordinates`;
+    t : (m,) the V_κ minimizer [N] (read);  free : (m − r,) :func:`.kernels.kernel_coordinates`;
     eps, max_iter : Newton's stopping rule and step limit;  m_factor : the reduction factor;
     safety : Δk's safety factor;  box_floor : the least half-width [N];  threshold : the
     margin below which infeasibility is claimed [N];  gap_tol : phase I's borderline gap [N].
@@ -131,7 +87,7 @@ def procedure(t, kappa, steps, geo, GrT, wr, eps, m_factor, max_reductions, max_
     (code, V, steps): code OPTIMAL (t the forces, V = V_0 there), INFEASIBLE,
     UNDETERMINED, or the failing Newton status of a reduction.
     """
-    free = kernel_coordinates(GrT)
+    free = kernels.kernel_coordinates(GrT)
     for reduction in range(max_reductions + 1):
         if reduction:
             status, V, k, worst = kernels.minimize_from(t, kappa, eps, max_iter, geo, GrT, wr)

@@ -447,3 +447,47 @@ def penalty_duals(t, kappa, geo):
         for j in range(J):
             lam[i, j] = weights[i, j] * phi_at(scr[0][j], kappa)[1]
     return lam, g
+
+
+@njit
+def kernel_coordinates(GrT):
+    """Coordinates of ker G that are components of t: the complement of r pivot columns
+    of Gr chosen by Gaussian elimination with complete pivoting (O(m r²), r ≤ 6; the
+    first largest pivot in row-major order, as ``np.argmax`` picks it).
+
+    Parameters
+    ----------
+    GrT : (m, r) the transposed row-reduced G (orthonormal columns).
+
+    Returns
+    -------
+    (m − r,) int64, the free components' indices, ascending.
+    """
+    m, r = GrT.shape
+    M = np.ascontiguousarray(GrT.T).copy()
+    free = np.ones(m, dtype=np.bool_)
+    factor = np.empty(r)
+    for k in range(r):
+        best = -1.0
+        row = k
+        col = 0
+        for i in range(k, r):
+            for j in range(m):
+                v = abs(M[i, j]) if free[j] else 0.0
+                if v > best:
+                    best = v
+                    row = i
+                    col = j
+        for j in range(m):
+            M[k, j], M[row, j] = M[row, j], M[k, j]
+        pivot = M[k, col]
+        for j in range(m):
+            M[k, j] /= pivot
+        for i in range(r):
+            factor[i] = M[i, col]
+        for i in range(r):
+            if i != k:
+                for j in range(m):
+                    M[i, j] -= factor[i] * M[k, j]
+        free[col] = False
+    return np.flatnonzero(free)

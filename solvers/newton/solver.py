@@ -20,7 +20,7 @@ is ``infeasible`` at once, with the certificate ``(u_out, λ = 0)``.
 3. Proposition 3 (as docs/errata.md reads it): ``infeasible`` when the box 𝒴 of eq. (20)
    around ŷ_κ holds no feasible point. The proposition holds in any basis of ker G; the
    one used is [−B⁻¹N; I] of a pivoted elimination of Gr's r ≤ 6 rows
-   (:func:`kernel_coordinates`), whose coordinates are t's m − r free components
+   (:func:`.kernels.kernel_coordinates`), whose coordinates are t's m − r free components
    y = t_N themselves, so no basis is formed and the box is bounds on t_N.
    Δk_i = safety · κ · max over a grid of ξ of |[dŷ/dξ]_i| (dŷ/dξ = −H⁻¹ ∂²V/∂y∂ξ at
    (ξ, ŷ_ξ), the implicit-function theorem), and at least safety · max |ŷ_ξ,i − ŷ_κ,i|
@@ -222,7 +222,7 @@ class _Procedure:
         self.eps = SETTINGS_EPS[settings]
         g = grasp
         self.geo, self.GrT, self.wr, self.T, _, _ = kernels.prepare(g.record, g.models)
-        self.free = kernel_coordinates(self.GrT)
+        self.free = kernels.kernel_coordinates(self.GrT)
 
     def expired(self) -> bool:
         """Whether the solve's time limit has passed."""
@@ -361,37 +361,6 @@ class _Procedure:
         if not float(np.nansum(lam * kernels.sigmas(t, self.geo))) > 0.0:
             return None
         return Certificate(u=-(self.T @ (self.GrT.T @ gradient)) / total, lam=lam / total)
-
-
-def kernel_coordinates(GrT: np.ndarray) -> np.ndarray:
-    """Coordinates of ker G that are components of t: the complement of r pivot columns
-    of Gr chosen by Gaussian elimination with complete pivoting (O(m r²), r ≤ 6).
-
-    With the pivot columns B and the others N of Gr (B invertible), the columns of
-    [−B⁻¹N; I] are a basis of ker G whose coordinates of t are t's free components
-    t_N themselves (t = t_p + [−B⁻¹N; I] y gives y = t_N − t_p,N). Proposition 3 holds in
-    any basis of ker G, so the box 𝒴 is a box on t_N: no basis is ever formed.
-
-    Parameters
-    ----------
-    GrT : (m, r) the transposed row-reduced G (orthonormal columns).
-
-    Returns
-    -------
-    (m − r,) the free components' indices, ascending.
-    """
-    M = np.array(GrT.T, dtype=float)
-    r, m = M.shape
-    free = np.ones(m, dtype=bool)
-    for k in range(r):
-        rest = np.abs(M[k:]) * free
-        row, col = np.unravel_index(int(np.argmax(rest)), rest.shape)
-        M[[k, k + row]] = M[[k + row, k]]
-        M[k] /= M[k, col]
-        others = np.arange(r) != k
-        M[others] -= np.outer(M[others, col], M[k])
-        free[col] = False
-    return np.flatnonzero(free)
 
 
 class BarrierNewtonPhase1(BarrierNewton):
