@@ -17,6 +17,7 @@ from .layout_kernels import (
     GEO_OFFSETS,
     GEO_WEIGHTS,
     W_BORDER,
+    W_C,
     W_GRAD,
     W_HESS,
     W_STEP,
@@ -136,6 +137,20 @@ def state_gradient_norm(F, I):
     return reduced_gradient_norm(t, kappa, geo, GrT, scr, work)
 
 
+@njit(inline=True)
+def residual_at(t, w, GrT, T, out):
+    """out (r,) ← Gr t + wr(w), wr(w) = Tᵀ w: the equality residual of t at the wrench w
+    (6,), the correction both predictor steps take back to the new affine set."""
+    m, r = GrT.shape
+    for k in range(r):
+        v = 0.0
+        for a in range(m):
+            v += GrT[a, k] * t[a]
+        for q in range(6):
+            v += T[q, k] * w[q]
+        out[k] = v
+
+
 @njit
 def track_update(law, t, w_prev, w_new, gain, zeta_dt_max, kappa, geo, GrT, T, scr, work):
     """One update of a tracking law at a new wrench sample, t (m,) overwritten.
@@ -160,13 +175,7 @@ def track_update(law, t, w_prev, w_new, gain, zeta_dt_max, kappa, geo, GrT, T, s
         barrier_derivatives(t, kappa, geo, scr, g, Hb)
         for a in range(m):
             g[a] *= gain
-        for k in range(r):
-            v = 0.0
-            for a in range(m):
-                v += GrT[a, k] * t[a]
-            for q in range(6):
-                v += T[q, k] * w_new[q]
-            c[k] = v
+        residual_at(t, w_new, GrT, T, c)
         ok, lam2, _ = kkt_step(g, c, Hb, GrT, geo, work, work[W_BORDER], 0.0, 1.0)
         if ok:
             for a in range(m):
@@ -214,16 +223,13 @@ def predictor_null_space(t, w_new, gain, kappa, geo, GrT, T, A, dk, scr, work):
     models, offsets = geo[GEO_MODELS], geo[GEO_OFFSETS]
     m, r = GrT.shape
     barrier_derivatives(t, kappa, geo, scr, g, Hb)
+    c = work[W_C]
+    residual_at(t, w_new, GrT, T, c)
     for a in range(m):
-        dc[a] = 0.0
-    for k in range(r):
         v = 0.0
-        for a in range(m):
-            v += GrT[a, k] * t[a]
-        for q in range(6):
-            v += T[q, k] * w_new[q]
-        for a in range(m):
-            dc[a] -= GrT[a, k] * v
+        for k in range(r):
+            v -= GrT[a, k] * c[k]
+        dc[a] = v
     for i in range(models.shape[0]):
         o = offsets[i]
         di = offsets[i + 1] - o
