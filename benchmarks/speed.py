@@ -480,11 +480,15 @@ SECTIONS = (("single", measure_single, single_lines),
             ("tracking", measure_tracking, tracking_lines),
             ("batch", measure_batch, batch_lines),
             ("batch_mix", measure_batch_mix, batch_mix_lines))
+#: the sections' names, in order (``--only``)
+SECTION_NAMES = tuple(name for name, _, _ in SECTIONS)
 
 
-def report(figures: dict) -> str:
-    """The figures of every section as a plain-text table."""
-    return "\n".join(line for _, _, lines in SECTIONS for line in lines(figures))
+def report(figures: dict, names: tuple[str, ...] = SECTION_NAMES) -> str:
+    """The figures of the sections ``names`` (default: every section) as a plain-text
+    table."""
+    return "\n".join(line for name, _, lines in SECTIONS if name in names
+                     for line in lines(figures))
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -498,11 +502,20 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--infeasible-repeats", type=int, default=5,
                         help="solves per infeasible member and solver (median)")
     parser.add_argument("--json", help="also write the figures to this file")
+    parser.add_argument("--only", default=",".join(SECTION_NAMES),
+                        help="the sections to run, comma-separated, of "
+                             f"{', '.join(SECTION_NAMES)} (default: all)")
     args = parser.parse_args(argv)
+    names = tuple(name.strip() for name in args.only.split(",") if name.strip())
+    unknown = sorted(set(names) - set(SECTION_NAMES))
+    if unknown or not names:
+        parser.error(f"--only: unknown section {', '.join(unknown) or '(none)'}; the "
+                     f"sections are {', '.join(SECTION_NAMES)}")
     figures: dict = {}
-    for _, measure, _ in SECTIONS:
-        figures |= measure(args)
-    print(report(figures))
+    for name, measure, _ in SECTIONS:
+        if name in names:
+            figures |= measure(args)
+    print(report(figures, names))
     if args.json:
         with open(args.json, "w") as handle:
             json.dump(figures, handle, indent=2)

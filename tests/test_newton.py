@@ -448,3 +448,19 @@ def test_the_speed_script_runs_and_reports_every_figure(tmp_path):
     batch = figures["batch"]
     assert batch["count"] == batch["optimal"] == batch["checker_passed"] == 50
     assert batch["agree"] and batch["repeats"] == 2
+
+
+def test_the_speed_script_runs_only_the_sections_asked_for(tmp_path):
+    """``--only tracking`` measures and prints the tracking rows alone; an unknown section
+    is one line of usage error, exit code 2."""
+    out = tmp_path / "speed.json"
+    run = subprocess.run([sys.executable, "-m", "gfobench.benchmarks.speed", "--only",
+                          "tracking", "--json", str(out)],
+                         capture_output=True, text=True, timeout=600)
+    assert run.returncode == 0, run.stderr
+    assert set(json.loads(out.read_text())) == {"tracking"}
+    assert "solves/s" not in run.stdout
+    bad = subprocess.run([sys.executable, "-m", "gfobench.benchmarks.speed", "--only", "nope"],
+                         capture_output=True, text=True, timeout=600)
+    assert bad.returncode == 2 and "unknown section nope" in bad.stderr
+    assert "Traceback" not in bad.stderr
