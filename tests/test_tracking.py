@@ -6,6 +6,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from test_twocontact import two_finger
 
 from gfobench.problems import instances
 from gfobench.solvers.newton.batch import solve_batch
@@ -133,3 +136,37 @@ def test_the_flat_work_has_the_slots_of_make_work():
         flat = kernels.work_from(np.zeros(kernels.work_size(n, m)), n, m)
         separate = kernels.make_work(n, m)
         assert [a.shape for a in flat] == [a.shape for a in separate]
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**31), start=st.floats(0.5, 10.0), end=st.floats(0.0, 60.0),
+       gain=st.sampled_from([1.0, 0.5]))
+def test_the_two_hard_tracker_is_the_general_one(seed, start, end, gain):
+    """The fixed-size predictor on two hard contacts (chosen by the grasp's structure)
+    against the general flat state, sample by sample along a load ramp from −G t_a to
+    −G t_b (‖t_a‖ = start, ‖t_b‖ = end [N]: up to 60 N, past fmax, so the loads become
+    infeasible): the same forces, and gradient norms to the rounding of the gradient."""
+    from gfobench.solvers.newton import kernels, tracking_kernels
+    from gfobench.solvers.newton.tracking import Tracker
+
+    grasp = two_finger(seed, 1.0, False)
+    rng = np.random.default_rng(seed + 1)
+    t_a, t_b = (size * u / np.linalg.norm(u) for size, u in ((start, rng.normal(size=6)),
+                                                              (end, rng.normal(size=6))))
+    ramp = np.linspace(0.0, 1.0, 30)[:, None]
+    wrenches = -((1.0 - ramp) * t_a + ramp * t_b) @ grasp.G.T
+    tracker = Tracker(grasp, wrenches[0], gain=gain)
+    assert tracker._I is None
+    geo, GrT, _, T, _, _ = kernels.prepare(grasp.with_wrench(wrenches[0]).record, grasp.models)
+    F, I = tracking_kernels.make_state(tracking_kernels.PREDICTOR, gain, 2.0,
+                                       1e-2 * float(np.min(grasp.fmin)), geo, GrT, T,
+                                       tracker.t.copy())
+    general = F[tracking_kernels.F_T:tracking_kernels.F_T + 6]
+    for w in wrenches:
+        tracker.update(w)
+        tracking_kernels.state_update(F, I, w)
+        scale = 1.0 + np.max(np.abs(general))
+        assert np.max(np.abs(tracker.t - general)) <= 1e-10 * scale
+        reference = tracking_kernels.state_gradient_norm(F, I)
+        gradient = F[I[tracking_kernels.I_WORK]:I[tracking_kernels.I_WORK] + 6]
+        assert abs(tracker.grad_norm() - reference) <= 1e-10 * (1.0 + np.linalg.norm(gradient))

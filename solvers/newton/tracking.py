@@ -35,6 +35,7 @@ import pandas as pd
 
 from gfobench.problems import Grasp, equilibrium
 from gfobench.problems._jit import bound
+from gfobench.problems.contacts import HARD
 from gfobench.problems.cost import KAPPA_REL
 
 from ..frames import force_columns, force_rows
@@ -47,6 +48,8 @@ SAMPLE_STATUSES = ("feasible", "lagging", "infeasible", "failed", "timeout")
 #: relative deviation of a time step from the first one that still counts as even
 SPACING_RTOL = 1e-6
 _LAW_CODES = {"paper": tracking_kernels.PAPER, "predictor": tracking_kernels.PREDICTOR}
+#: the dtype :meth:`Tracker.update` accepts (numpy's one float64 of native byte order)
+_FLOAT64 = np.dtype(np.float64)
 
 
 @dataclass(frozen=True)
@@ -188,7 +191,13 @@ class Tracker:
     The whole state (t, the previous wrench, the grasp's geometry and reduction, every
     scratch array) lives in two flat arrays made once here, and each update is one call
     of a compiled entry point bound once (:func:`gfobench.problems._jit.bound`) with
-    three arguments: no allocation, no numba dispatch by type.
+    three arguments: no allocation, no numba dispatch by type. The predictor on two hard
+    contacts (the two-disk hand) takes a fixed-size path, chosen here by the grasp's
+    structure: one float array of 137 numbers (t, the linear map w ↦ t_p(w) and the
+    direction of ker G in closed form, the contacts' geometry, the scratch) and an entry
+    of two arguments (:func:`tracking_kernels.two_hard_update`; the general state stays
+    the tested reference, ``tests/test_tracking.py``). The paper's law and every other
+    grasp take the general state.
 
     Parameters
     ----------
@@ -230,12 +239,24 @@ class Tracker:
             if t.shape != (g.size,):
                 raise ValueError(f"start must have shape ({g.size},), not {t.shape}")
             kernels.project(t, GrT, wr, np.empty(GrT.shape[1]))
-        self._F, self._I = tracking_kernels.make_state(_LAW_CODES[law], float(gain),
-                                                       float(zeta_dt_max), kappa, geo, GrT, T, t)
-        self.t = self._F[tracking_kernels.F_T:tracking_kernels.F_T + g.size]
-        self._F[tracking_kernels.F_T + g.size:tracking_kernels.F_T + g.size + 6] = w0
-        self._update = bound(tracking_kernels.state_update, self._F, self._I, w0)
-        self._grad_norm = bound(tracking_kernels.state_gradient_norm, self._F, self._I)
+        fixed = None
+        if law == "predictor" and g.structure == (HARD, HARD):
+            fixed = tracking_kernels.make_two_hard_state(float(gain), kappa, geo, g.positions,
+                                                        g.reference_point, t)
+        if fixed is not None:
+            self._F, self._I = fixed, None
+            self.t = fixed[tracking_kernels.X_T:tracking_kernels.X_T + 6]
+            self._update = bound(tracking_kernels.two_hard_update, fixed, w0)
+            self._grad_norm = bound(tracking_kernels.two_hard_gradient_norm, fixed)
+        else:
+            self._F, self._I = tracking_kernels.make_state(_LAW_CODES[law], float(gain),
+                                                           float(zeta_dt_max), kappa, geo, GrT,
+                                                           T, t)
+            self.t = self._F[tracking_kernels.F_T:tracking_kernels.F_T + g.size]
+            w_prev = int(self._I[tracking_kernels.I_W_PREV])
+            self._F[w_prev:w_prev + 6] = w0
+            self._update = bound(tracking_kernels.state_update, self._F, self._I, w0)
+            self._grad_norm = bound(tracking_kernels.state_gradient_norm, self._F, self._I)
         self.zeta_dt = float("nan")
 
     def update(self, w: np.ndarray) -> np.ndarray:
@@ -245,14 +266,19 @@ class Tracker:
         ``w`` must be a float64 array of shape (6,), C-contiguous (a row of a (T, 6)
         array is): the pre-bound entry reads its six numbers without a check of its
         own, so anything else is refused here (ValueError)."""
-        if type(w) is not np.ndarray or w.shape != (6,) or not w.flags.c_contiguous \
-                or w.dtype != np.float64:
+        if type(w) is not np.ndarray or w.dtype is not _FLOAT64 or w.shape != (6,) \
+                or w.strides != (8,):
             raise ValueError("w must be a C-contiguous float64 array of shape (6,)")
-        self.zeta_dt = self._update(self._F, self._I, w)
+        if self._I is None:
+            self._update(self._F, w)
+        else:
+            self.zeta_dt = self._update(self._F, self._I, w)
         return self.t
 
     def grad_norm(self) -> float:
         """‖∂V_κ̄/∂y‖ at :attr:`t` [N⁻³]."""
+        if self._I is None:
+            return self._grad_norm(self._F)
         return self._grad_norm(self._F, self._I)
 
 
