@@ -78,6 +78,7 @@ def make_state(law: int, gain: float, zeta_dt_max: float, kappa: float, geo, GrT
     F[:F_T] = gain, zeta_dt_max, kappa
     for start, part in zip(starts[:len(parts)], parts, strict=True):
         F[start:start + np.size(part)] = np.ravel(part)
+    # the previous wrench, GrT, T, A, the normals (the geometry follows), the σ scratch
     part_starts = (*starts[1:6], starts[-2], work_start)
     ints = np.concatenate([[law, n, m, r, dk], part_starts, models, offsets]).astype(np.int64)
     return F, ints
@@ -129,10 +130,9 @@ def state_gradient_norm(F, I):
     view of the work is built."""
     n, m = I[I_N], I[I_M]
     t, geo, GrT, scr = state_views(F, I)
-    work = F[I[I_WORK]:]
-    g = work[:m]
-    Hb = work[m:m + 16 * n].reshape((n, 4, 4))
-    return reduced_gradient_norm(t, F[F_KAPPA], geo, GrT, scr, g, Hb)
+    o = I[I_WORK]
+    return reduced_gradient_norm(t, F[F_KAPPA], geo, GrT, scr, F[o:o + m],
+                                 F[o + m:o + m + 16 * n].reshape((n, 4, 4)))
 
 
 # -- the fixed-size state of two hard contacts (:func:`make_two_hard_state`) ----------
