@@ -4,6 +4,8 @@ zero there and follows the moving optimum."""
 
 from __future__ import annotations
 
+import pickle
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -127,6 +129,8 @@ def test_the_tracker_refuses_a_wrench_its_entry_cannot_read():
     for w in ([0.0] * 6, np.zeros(6, dtype=np.float32), np.zeros(5), np.zeros((6, 2))[:, 0]):
         with pytest.raises(ValueError, match="C-contiguous float64"):
             tracker.update(w)
+    unpickled = pickle.loads(pickle.dumps(TWODISK_REST.external_wrench.copy()))
+    assert np.array_equal(tracker.update(unpickled), tracker.t)
 
 
 def test_the_flat_work_has_the_slots_of_make_work():

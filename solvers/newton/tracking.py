@@ -48,7 +48,8 @@ SAMPLE_STATUSES = ("feasible", "lagging", "infeasible", "failed", "timeout")
 #: relative deviation of a time step from the first one that still counts as even
 SPACING_RTOL = 1e-6
 _LAW_CODES = {"paper": tracking_kernels.PAPER, "predictor": tracking_kernels.PREDICTOR}
-#: the dtype :meth:`Tracker.update` accepts (numpy's one float64 of native byte order)
+#: the dtype :meth:`Tracker.update` accepts (float64 of native byte order; compared by
+#: identity first, the common case, then by value: an unpickled array has its own object)
 _FLOAT64 = np.dtype(np.float64)
 
 
@@ -266,8 +267,8 @@ class Tracker:
         ``w`` must be a float64 array of shape (6,), C-contiguous (a row of a (T, 6)
         array is): the pre-bound entry reads its six numbers without a check of its
         own, so anything else is refused here (ValueError)."""
-        if type(w) is not np.ndarray or w.dtype is not _FLOAT64 or w.shape != (6,) \
-                or w.strides != (8,):
+        if type(w) is not np.ndarray or (w.dtype is not _FLOAT64 and w.dtype != _FLOAT64) \
+                or w.shape != (6,) or w.strides != (8,):
             raise ValueError("w must be a C-contiguous float64 array of shape (6,)")
         if self._I is None:
             self._update(self._F, w)
