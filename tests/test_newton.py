@@ -254,7 +254,10 @@ def test_options_and_warm_start_are_recorded():
                                     "max_iterations": 200, "safety": 10.0}
     assert cold.info["settings"] == "default"
     assert (cold.info["warm_start"], warm.info["warm_start"]) == (False, True)
-    assert force_error(warm.forces, cold.forces) <= 1e-12
+    # two answers of the stopping rule from different starts (the warm one through the
+    # general path, the cold one through the two-contact kernel): each within
+    # eps·sqrt(2V/∂²V) of t* (V − V* ≲ eps² V after the last full step), here ≈ 9e-12
+    assert force_error(warm.forces, cold.forces) <= 2e-11
     bad = solver.solve(grasp, warm_start=np.ones(5))
     assert bad.status == "failed" and "warm_start" in bad.info["message"]
 

@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 from gfobench.problems import Contact, Grasp, equilibrium, instances
 from gfobench.problems.check import check
 from gfobench.solvers import get
-from gfobench.solvers.newton import kernels, solver, twocontact_kernels
+from gfobench.solvers.newton import kernels, lane_kernels, solver, twocontact_kernels
 
 NO_WARM = np.empty(0)
 
@@ -64,24 +64,27 @@ def test_the_closed_form_path_gives_the_general_answers(seed, load, outside, pro
 @given(seed=st.integers(0, 2**31), load=st.floats(0.0, 40.0))
 @example(seed=1, load=1e-10)
 def test_the_closed_form_reduction_is_the_svd_reduction(seed, load):
-    """The same range residual, row space and particular solution as the SVD's (the
-    latter for a wrench in range(G): a wrench outside it that passes the residual test,
-    such as a tiny one, has no exact particular solution to agree on)."""
+    """The same range residual as the SVD's, (e, −e) spanning ker G, and for a wrench in
+    range(G) (a wrench outside it that passes the residual test, such as a tiny one, has
+    no exact particular solution) (a_1, a_2) a solution of G t + w = 0."""
     outside = seed % 2 == 1
     grasp = two_finger(seed, load, outside)
-    GrT, wr, t_p = np.empty((6, 5)), np.empty(5), np.empty(6)
-    ok, residual = twocontact_kernels.two_hard_reduction(grasp.positions, grasp.reference_point,
-                                         grasp.external_wrench, GrT, wr, t_p)
+    ok, residual = twocontact_kernels.two_hard_residual(grasp.record)
     assert ok
-    rank, Gr, wr_svd, tp_svd, residual_svd, _, _ = equilibrium.reduce_equilibrium(
+    rank, _, _, _, residual_svd, _, _ = equilibrium.reduce_equilibrium(
         grasp.G, grasp.external_wrench, grasp.scale)
     assert rank == 5
     assert abs(residual - residual_svd) <= 1e-12 * (1.0 + residual_svd)
-    assert np.allclose(GrT.T @ GrT, np.eye(5), atol=1e-14)
-    assert np.allclose(GrT @ GrT.T, Gr.T @ Gr, atol=1e-12)
+    X = np.empty(lane_kernels.ROWS * lane_kernels.BLOCK)
+    lane_kernels._setup(grasp.record, X, 0, 1e-2)
+    t_p = np.empty(6)
+    twocontact_kernels.forces_at(0.0, X, t_p)
+    e = X[lane_kernels.E * lane_kernels.BLOCK:][:3 * lane_kernels.BLOCK:lane_kernels.BLOCK]
+    assert abs(np.linalg.norm(e) - 1.0) <= 1e-15
+    assert np.allclose(grasp.G @ np.concatenate([e, -e]), 0.0, atol=1e-15)
     if not outside:
-        assert np.allclose(t_p, tp_svd, atol=1e-12 * (1.0 + np.max(np.abs(tp_svd))))
-        assert np.allclose(GrT.T @ t_p + wr, 0.0, atol=1e-12)
+        scale = 1.0 + np.max(np.abs(grasp.external_wrench))
+        assert np.allclose(grasp.G @ t_p + grasp.external_wrench, 0.0, atol=1e-12 * scale)
 
 
 def test_the_solver_picks_the_closed_form_for_two_hard_contacts_only():
@@ -99,9 +102,7 @@ def test_coincident_contacts_take_the_general_path():
                  models=grasp.models, mu=grasp.mu, fmin=grasp.fmin, fmax=grasp.fmax,
                  weights=grasp.weights, torsion=grasp.torsion)
     args = (same.record, same.models, 1e-2, 1e-10, 200, NO_WARM)
-    GrT, wr, t_p = np.empty((6, 5)), np.empty(5), np.empty(6)
-    assert not twocontact_kernels.two_hard_reduction(same.positions, same.reference_point,
-                                      same.external_wrench, GrT, wr, t_p)[0]
+    assert not twocontact_kernels.two_hard_residual(same.record)[0]
     general, special = kernels.barrier_solve(*args), twocontact_kernels.two_hard_solve(*args)
     assert special[0] == general[0]
     assert np.array_equal(special[1], general[1])

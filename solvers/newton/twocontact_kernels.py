@@ -1,26 +1,42 @@
 """The fixed-size fast path of ``barrier:newton`` for two hard contacts (the two-disk hand
 and every other two-finger grasp), chosen automatically by
-:func:`gfobench.solvers.newton.solver.entry_for`.
+:func:`gfobench.solvers.newton.solver.fast_kernel`: scalar code, no workspace, no G, no SVD.
 
 With two hard contacts at c_1 ≠ c_2 (r_i = c_i − o), G t = (p_1 + p_2, r_1 × p_1 +
-r_2 × p_2) has rank 5 and ker G is the squeeze along the line of the contacts,
-a = (e, −e)/√2 with e = d/‖d‖, d = c_1 − c_2. So no SVD is needed:
+r_2 × p_2) has rank 5 and ker G is the squeeze along the line of the contacts:
 
-* G t + w = 0 ⇔ p_2 = −w_f − p_1 and d × p_1 = b with b = r_2 × w_f − w_τ, solvable iff
-  d·b = 0; a particular solution is p_1 = (b × d)/‖d‖².
+* G t + w = 0 ⇔ p_2 = −w_f − p_1 and d × p_1 = b with d = c_1 − c_2, b = r_2 × w_f − w_τ,
+  solvable iff d·b = 0; so t = (a_1 + y e, a_2 − y e) with a_1 = (b × d)/‖d‖²,
+  a_2 = −w_f − a_1 and e = d/‖d‖, one coordinate y [N] (the lane kernel's parametrization,
+  :func:`gfobench.solvers.newton.lane_kernels._setup`).
 * The scaled range residual of :func:`gfobench.problems.equilibrium.reduce_equilibrium` is
   |zᵀ D w| / ‖z‖ / (1 + ‖D w‖) with z = (r_1 × d, L d) the left null vector of the scaled
-  G (D w: w's torque rows divided by the grasp's length L).
-* The row space (the complement of a) is spanned by the other columns of the Householder
-  reflection that maps a onto ±e_k, k the largest component of a: an orthonormal GrT
-  (6, 5) and wr = −Gr t_p, which :func:`gfobench.solvers.newton.kernels.reduced_core`
-  takes as it takes the SVD's.
+  G (D w: w's torque rows divided by the grasp's length L): :func:`two_hard_residual`.
 
-Everything after the reduction (the start, Newton on V_κ̄, Proposition 2) is the general
-path's :func:`~gfobench.solvers.newton.kernels.reduced_core`, so both give the same
-answers to rounding (``tests/test_twocontact.py`` checks status and forces on random
-two-contact grasps, infeasible and outside-range loads included). Contacts closer than
-:data:`COINCIDENT` · L (rank 3) take the general path.
+The procedure's first part (the general path's :func:`.kernels.reduced_core`) is then a
+minimization in one variable (:func:`two_hard_solve`). Each σ_ij(y) is convex in y, so
+max σ is, and Ω^κ̄ = {y : every σ_ij(y) < −κ̄} is an interval I (Proposition 2's region):
+
+1. y_c = argmin max σ by :data:`BISECTIONS` bisections on the sign of the active row's
+   slope over |y| ≤ ‖a_1‖ + fmax_1 (outside, ‖p_1‖ > fmax_1); y_c ∈ I whenever I is not
+   empty. It is the start (deep inside Ω^κ̄ when I is wide: no loose phase is needed).
+2. V_κ̄(y) is convex and C² in y: safeguarded Newton, the bracket [lo, hi] of the
+   minimizer kept from the signs of ∂V/∂y at every point evaluated, a bisection where
+   the Newton point leaves it; the general path's stopping rule (λ² = (∂V/∂y)²/∂²V/∂y²
+   ≤ 2·eps·V, then a last full step; the rounding floor below λ² ≤ NEAR·V).
+3. Proposition 2: the minimizer y* lies in I, i.e. max σ(y*) < −κ̄ (the general path's
+   test) → OPTIMAL; otherwise NOT_IN_OMEGA, and the procedure goes on in Python from t*.
+
+σ and V_κ̄ with their first two derivatives in y are the lane kernel's inline scalar math
+(:mod:`gfobench.solvers.newton.lane_kernels`: ``_setup``, ``_cost``, ``_max_sigma``, on
+lane 0 of a block's data). Per Newton step that is ≈ 90 flops (two square roots, two
+divisions, six φ_κ); a two-disk solve ≈ 1.3 kflop (docs/newton.md). The answers are the
+general path's to the stopping rule's accuracy (``tests/test_twocontact.py``: codes,
+forces ≤ 1e-10 and V on random two-finger grasps, infeasible and outside-range loads
+included). Coincident contacts (‖d‖ < :data:`COINCIDENT` · L), a warm start, a point
+where V_κ̄ is not finite or its curvature not positive (p_i = 0, σ's kink) and a
+minimization that does not converge within ``max_iter`` steps take the general
+:func:`.kernels.barrier_solve`.
 """
 
 import numpy as np
@@ -29,117 +45,148 @@ from gfobench.problems import equilibrium
 from gfobench.problems._jit import njit
 
 from . import kernels
+from .lane_kernels import (
+    BLOCK,
+    HALF,
+    KAPPA,
+    POSITIONS,
+    REFERENCE,
+    ROWS,
+    WRENCH,
+    A,
+    E,
+    _cost,
+    _max_sigma,
+    _setup,
+)
 
 #: contacts closer than this, relative to the grasp's length, take the general path
 COINCIDENT = 1e-6
-#: the floats of the Newton work of two hard contacts (m = 6), one allocation per solve
-#: (:func:`gfobench.solvers.newton.kernels.work_from`) instead of one per array
-WORK_SIZE = kernels.work_size(2, 6)
+#: bisections for y_c = argmin max σ: a start, not an answer (the bracket of 2 (‖a_1‖ +
+#: fmax_1) shrinks by 2⁻¹⁰; on 60 random two-finger loads 6, 10, 16 and 24 bisections gave
+#: 6.19, 5.64, 5.64 and 5.64 Newton steps, 10 the fastest solve)
+BISECTIONS = 10
 
 
 @njit
-def two_hard_reduction(positions, reference_point, wrench, GrT, wr, t_p):
-    """The reduced equilibrium of two hard contacts in closed form (module docstring).
-
-    Parameters
-    ----------
-    positions : (2, 3) contact points [m];  reference_point : (3,) o [m];
-    wrench : (6,) w [N, N·m];  GrT : (6, 5) out, orthonormal basis of the row space of G;
-    wr : (5,) out, −Gr t_p;  t_p : (6,) out, a particular solution of G t + w = 0 [N]
-    (its part along ker G removed).
+def two_hard_residual(record):
+    """The scaled range residual of a grasp of two hard contacts in closed form (module
+    docstring), read from its record (13 n + 9 = 35 floats, :attr:`Grasp.record`).
 
     Returns
     -------
-    (ok, residual): ok False when the contacts coincide (‖d‖ < COINCIDENT · L; the outputs
-    are then not set); residual the scaled range residual (as
-    :func:`gfobench.problems.equilibrium.reduce_equilibrium`'s).
+    (ok, residual): ok False when the contacts coincide (‖d‖ < COINCIDENT · L); residual
+    as :func:`gfobench.problems.equilibrium.reduce_equilibrium`'s (NaN when not ok).
     """
-    L = equilibrium.grasp_length(positions, reference_point)
-    r1 = positions[0] - reference_point
-    r2 = positions[1] - reference_point
-    d = positions[0] - positions[1]
-    dd = d[0] * d[0] + d[1] * d[1] + d[2] * d[2]
+    ox, oy, oz = record[REFERENCE], record[REFERENCE + 1], record[REFERENCE + 2]
+    r1x, r1y, r1z = record[POSITIONS] - ox, record[POSITIONS + 1] - oy, record[POSITIONS + 2] - oz
+    r2x = record[POSITIONS + 3] - ox
+    r2y = record[POSITIONS + 4] - oy
+    r2z = record[POSITIONS + 5] - oz
+    L = equilibrium.grasp_length(record[POSITIONS:POSITIONS + 6].reshape((2, 3)),
+                                 record[REFERENCE:REFERENCE + 3])
+    dx, dy, dz = r1x - r2x, r1y - r2y, r1z - r2z
+    dd = dx * dx + dy * dy + dz * dz
     if not np.sqrt(dd) >= COINCIDENT * L:
         return False, np.nan
-    f0, f1, f2 = wrench[0], wrench[1], wrench[2]
-    # b = r2 × w_f − w_τ
-    b0 = r2[1] * f2 - r2[2] * f1 - wrench[3]
-    b1 = r2[2] * f0 - r2[0] * f2 - wrench[4]
-    b2 = r2[0] * f1 - r2[1] * f0 - wrench[5]
+    f0, f1, f2 = record[WRENCH], record[WRENCH + 1], record[WRENCH + 2]
+    m0, m1, m2 = record[WRENCH + 3], record[WRENCH + 4], record[WRENCH + 5]
     # z = (r1 × d, L d), zᵀ D w = (r1 × d)·w_f + d·w_τ
-    z0 = r1[1] * d[2] - r1[2] * d[1]
-    z1 = r1[2] * d[0] - r1[0] * d[2]
-    z2 = r1[0] * d[1] - r1[1] * d[0]
-    zw = z0 * f0 + z1 * f1 + z2 * f2 + d[0] * wrench[3] + d[1] * wrench[4] + d[2] * wrench[5]
+    z0 = r1y * dz - r1z * dy
+    z1 = r1z * dx - r1x * dz
+    z2 = r1x * dy - r1y * dx
+    zw = z0 * f0 + z1 * f1 + z2 * f2 + dx * m0 + dy * m1 + dz * m2
     znorm = np.sqrt(z0 * z0 + z1 * z1 + z2 * z2 + L * L * dd)
-    ws = 0.0
-    for q in range(6):
-        v = wrench[q] / L if q >= 3 else wrench[q]
-        ws += v * v
-    residual = abs(zw) / znorm / (1.0 + np.sqrt(ws))
-    # p1 = (b × d)/‖d‖², p2 = −w_f − p1; then the part along a removed
-    t_p[0] = (b1 * d[2] - b2 * d[1]) / dd
-    t_p[1] = (b2 * d[0] - b0 * d[2]) / dd
-    t_p[2] = (b0 * d[1] - b1 * d[0]) / dd
-    for q in range(3):
-        t_p[3 + q] = -wrench[q] - t_p[q]
-    h = 1.0 / np.sqrt(2.0 * dd)
-    a = np.empty(6)
-    for q in range(3):
-        a[q] = d[q] * h
-        a[3 + q] = -d[q] * h
-    along = 0.0
-    for q in range(6):
-        along += a[q] * t_p[q]
-    for q in range(6):
-        t_p[q] -= along * a[q]
-    # Householder v = a + sign(a_k) e_k: Q = I − 2vvᵀ/(vᵀv) maps a onto −sign(a_k) e_k, so
-    # its other columns are orthonormal and orthogonal to a
-    k = 0
-    for q in range(6):
-        if abs(a[q]) > abs(a[k]):
-            k = q
-    sign = 1.0 if a[k] >= 0.0 else -1.0
-    a[k] += sign
-    vv = 0.0
-    for q in range(6):
-        vv += a[q] * a[q]
-    col = 0
-    for j in range(6):
-        if j == k:
+    ws = f0 * f0 + f1 * f1 + f2 * f2 + (m0 / L) ** 2 + (m1 / L) ** 2 + (m2 / L) ** 2
+    return True, abs(zw) / znorm / (1.0 + np.sqrt(ws))
+
+
+@njit
+def forces_at(y, X, t):
+    """t (6,) ← (a_1 + y e, a_2 − y e) [N] from lane 0 of the lane data X."""
+    for c in range(3):
+        t[c] = X[(A + c) * BLOCK] + y * X[(E + c) * BLOCK]
+        t[3 + c] = X[(A + 3 + c) * BLOCK] - y * X[(E + c) * BLOCK]
+
+
+@njit
+def center(X):
+    """y_c = argmin_y max σ(y) over |y| ≤ ‖a_1‖ + fmax_1 by :data:`BISECTIONS` bisections
+    on the active row's slope (max σ is convex in y) [N]."""
+    lo = -X[HALF * BLOCK]
+    hi = X[HALF * BLOCK]
+    for _ in range(BISECTIONS):
+        mid = 0.5 * (lo + hi)
+        _, slope = _max_sigma(mid, X, 0)
+        if slope > 0.0:
+            hi = mid
+        else:
+            lo = mid
+    return 0.5 * (lo + hi)
+
+
+@njit
+def minimize_y(y, X, eps, max_iter):
+    """Safeguarded Newton on V_κ̄(y) from y (module docstring, step 2).
+
+    Returns
+    -------
+    (ok, y*, V_κ̄(y*), steps): ok False when V_κ̄ or its curvature is not usable at a
+    point (not finite, curvature ≤ 0) or ``max_iter`` steps did not converge.
+    """
+    V, g, H = _cost(y, X, 0)
+    lo = -np.inf
+    hi = np.inf
+    lam2_prev = np.inf
+    for step in range(max_iter):
+        if not (np.isfinite(V) and H > 0.0):
+            return False, y, V, step
+        lam2 = g * g / H
+        if g > 0.0:
+            hi = y
+        else:
+            lo = y
+        y2 = y - g / H
+        final = lam2 <= 2.0 * eps * V
+        if final or lam2 <= kernels.NEAR * V:
+            V2, g2, H2 = _cost(y2, X, 0)
+            if not V2 <= V + kernels.ROUNDING * abs(V):
+                return True, y, V, step
+            y, V, g, H = y2, V2, g2, H2
+            if final or lam2 >= lam2_prev:
+                return True, y, V, step + 1
+            lam2_prev = lam2
             continue
-        for q in range(6):
-            GrT[q, col] = (1.0 if q == j else 0.0) - 2.0 * a[q] * a[j] / vv
-        col += 1
-    for c in range(5):
-        v = 0.0
-        for q in range(6):
-            v += GrT[q, c] * t_p[q]
-        wr[c] = -v
-    return True, residual
+        if not (lo < y2 < hi):
+            y2 = 0.5 * (lo + hi)
+        y = y2
+        V, g, H = _cost(y, X, 0)
+        lam2_prev = lam2
+    return False, y, V, max_iter
 
 
 @njit
 def two_hard_solve(record, models, kappa_rel, eps, max_iter, warm):
     """:func:`gfobench.solvers.newton.kernels.barrier_solve` for a grasp of two hard
-    contacts (same arguments and returns: (code, t, V, steps, κ̄, u)), with the reduction
-    in closed form (:func:`two_hard_reduction`); coincident contacts go to
+    contacts (same arguments and returns: (code, t, V, steps, κ̄, u)) as scalar code in
+    the coordinate y of ker G (module docstring); codes OPTIMAL, NOT_IN_OMEGA (t the
+    minimizer of V_κ̄) and OUTSIDE_RANGE (t NaN) here, everything else from
     ``barrier_solve`` itself. ``u`` stays zero for a wrench outside range(G) (the caller
     builds that certificate)."""
-    positions, normals, mu, fmin, fmax, weights, torsion, reference_point, wrench = \
-        kernels.grasp_fields(record, 2)
-    GrT = np.empty((6, 5))
-    wr = np.empty(5)
+    ok, residual = two_hard_residual(record)
+    if not ok or warm.shape[0] != 0:
+        return kernels.barrier_solve(record, models, kappa_rel, eps, max_iter, warm)
+    X = np.empty(ROWS * BLOCK)
+    _setup(record, X, 0, kappa_rel)
+    kappa = X[KAPPA * BLOCK]
     t = np.empty(6)
     u = np.zeros(6)
-    ok, residual = two_hard_reduction(positions, reference_point, wrench, GrT, wr, t)
+    if residual > equilibrium.RANGE_TOL:
+        t[:] = np.nan
+        return kernels.OUTSIDE_RANGE, t, np.nan, 0, kappa, u
+    ok, y, V, steps = minimize_y(center(X), X, eps, max_iter)
     if not ok:
         return kernels.barrier_solve(record, models, kappa_rel, eps, max_iter, warm)
-    kappa = kappa_rel * np.min(fmin)
-    if residual > equilibrium.RANGE_TOL:
-        return kernels.OUTSIDE_RANGE, t, np.nan, 0, kappa, u
-    geo = kernels.contact_geometry(models, normals, mu, fmin, fmax, weights, torsion)
-    work = kernels.work_from(np.zeros(WORK_SIZE), 2, 6)
-    code, V, steps, kappa = kernels.reduced_core(geo, GrT, wr, kappa, eps, max_iter, warm, t,
-                                           kernels.make_scratch(), work)
-    return code, t, V, steps, kappa, u
+    forces_at(y, X, t)
+    top, _ = _max_sigma(y, X, 0)
+    return (kernels.OPTIMAL if top < -kappa else kernels.NOT_IN_OMEGA), t, V, steps, kappa, u
