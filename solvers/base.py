@@ -55,9 +55,9 @@ class Backend:
     native: tuple[Option, ...] = ()
 
 
-@dataclass
+@dataclass(slots=True)
 class Result:
-    """One solve.
+    """One solve (slotted: a solve of a few µs builds one).
 
     Attributes
     ----------
@@ -70,7 +70,9 @@ class Result:
     setup_time_s : building the model [s]; solve_time_s : the solve alone [s] (the
         backend's own figure where it reports one).
     certificate : an infeasibility certificate, or None.
-    info : raw status, options, messages.
+    info : raw status, options, messages. ``info["options"]`` is the solver's snapshot of
+        its options, one dict shared by every result of that solver: read it, copy it to
+        change it.
     """
 
     solver: str
@@ -162,6 +164,8 @@ class Solver:
         self.options = {name: o.default for name, o in declared.items()
                         if o.default is not None} | self.given
         self.id = spec_text(self.base_id, declared, self.given)
+        #: ``info["options"]`` of every result: one snapshot, shared (not copied per solve)
+        self.options_info = dict(self.options)
 
     @classmethod
     def declared_options(cls, backend: str) -> dict[str, Option]:
@@ -219,6 +223,19 @@ class Solver:
         ``timeout``. An exception inside the backend becomes a ``failed`` result with its
         message.
         """
+        self.check_call(grasp, settings, time_limit)
+        if isinstance(warm_start, Result):
+            warm_start = warm_start.forces
+        start = time.perf_counter()
+        try:
+            result = self._solve(grasp, settings, warm_start, time_limit)
+        except Exception as error:  # a backend's crash is a failed result, not ours
+            result = self.crashed(grasp, error, start)
+        return self.stamped(result, settings)
+
+    def check_call(self, grasp: Grasp, settings: str, time_limit: float | None) -> None:
+        """Refuse (ValueError) an unknown ``settings``, a ``time_limit`` that is not a finite
+        number of seconds > 0 or None, and a grasp with a contact model not supported."""
         if settings not in SETTINGS:
             raise ValueError(f"settings must be one of {SETTINGS}, not {settings!r}")
         if time_limit is not None and not (math.isfinite(time_limit) and time_limit > 0):
@@ -228,24 +245,29 @@ class Solver:
             raise ValueError(
                 f"{self.id} does not support contact models {sorted(grasp.model_names)}"
             )
-        if isinstance(warm_start, Result):
-            warm_start = warm_start.forces
-        start = time.perf_counter()
-        try:
-            result = self._solve(grasp, settings, warm_start, time_limit)
-        except Exception as error:  # a backend's crash is a failed result, not ours
-            result = Result(
-                self.id,
-                grasp.name,
-                "failed",
-                solve_time_s=time.perf_counter() - start,
-                info={
-                    "message": f"{type(error).__name__}: {error}",
-                    "traceback": traceback.format_exc(limit=4),
-                },
-            )
-        result.info.setdefault("options", dict(self.options))
-        result.info.setdefault("settings", settings)
+
+    def crashed(self, grasp: Grasp, error: Exception, start: float) -> Result:
+        """The ``failed`` result of an exception inside the backend (its message and a
+        short traceback in ``info``); ``start`` is the solve's ``time.perf_counter()``."""
+        return Result(
+            self.id,
+            grasp.name,
+            "failed",
+            solve_time_s=time.perf_counter() - start,
+            info={
+                "message": f"{type(error).__name__}: {error}",
+                "traceback": traceback.format_exc(limit=4),
+            },
+        )
+
+    def stamped(self, result: Result, settings: str) -> Result:
+        """``result`` with ``info["options"]`` (:attr:`options_info`) and
+        ``info["settings"]`` where the solver did not set them."""
+        info = result.info
+        if "options" not in info:
+            info["options"] = self.options_info
+        if "settings" not in info:
+            info["settings"] = settings
         return result
 
     def _solve(

@@ -81,7 +81,7 @@ from gfobench.problems.contacts import HARD
 from gfobench.problems.cost import KAPPA_REL
 
 from .. import common
-from ..base import Backend, Result, Solver
+from ..base import Backend, Result, Settings, Solver
 from ..options import Option
 from . import kernels, phase1_kernels, twocontact_kernels
 
@@ -174,6 +174,33 @@ class BarrierNewton(Solver):
         return True
 
     # -- the fast path: one compiled call --------------------------------------------
+    def solve(self, grasp: Grasp, settings: Settings = "default",
+              warm_start: Result | np.ndarray | None = None,
+              time_limit: float | None = None) -> Result:
+        """:meth:`Solver.solve` (the same checks, results and ``info``), lean for the
+        common call: without a warm start or a time limit, the checks are one dict lookup
+        (every grasp is supported) and the kernel's answer becomes the Result directly;
+        every other call takes :meth:`Solver.solve`."""
+        eps = SETTINGS_EPS.get(settings)
+        if eps is None or warm_start is not None or time_limit is not None:
+            return super().solve(grasp, settings, warm_start, time_limit)
+        start = time.perf_counter()
+        try:
+            code, t, V, steps, kappa, _ = bound_entry(grasp)(
+                grasp.record, grasp.models, self.kappa_rel, eps, self.max_iterations,
+                _NO_WARM)
+            if code == kernels.OPTIMAL:
+                return Result(self.id, grasp.name, "optimal", t, V, steps, 0.0,
+                              time.perf_counter() - start, None,
+                              {"kappa": kappa, "reductions": 0, "proposition": 2,
+                               "warm_start": False, "options": self.options_info,
+                               "settings": settings})
+            result = self._conclude(grasp, settings, None, None, start, code, t, V, steps,
+                                    kappa)
+        except Exception as error:  # as Solver.solve: a crash is a failed result
+            result = self.crashed(grasp, error, start)
+        return self.stamped(result, settings)
+
     def _solve(self, grasp: Grasp, settings: str, warm_start: np.ndarray | None,
                time_limit: float | None) -> Result:
         start = time.perf_counter()
@@ -186,6 +213,15 @@ class BarrierNewton(Solver):
             code, t, V, steps, kappa, u = fast_kernel(grasp)(
                 grasp.record, grasp.models, self.kappa_rel, eps, self.max_iterations,
                 _warm(grasp, warm_start))
+        return self._conclude(grasp, settings, warm_start, time_limit, start, code, t, V,
+                              steps, kappa)
+
+    def _conclude(self, grasp: Grasp, settings: str, warm_start: np.ndarray | None,
+                  time_limit: float | None, start: float, code: int, t: np.ndarray,
+                  V: float, steps: int, kappa: float) -> Result:
+        """The Result of the fast path's kernel answer (code, t, V, steps, κ̄): optimal,
+        the range certificate, the rest of the procedure in Python (NOT_IN_OMEGA) or
+        failed; ``start`` is the solve's ``time.perf_counter()``."""
         if code == kernels.OPTIMAL:
             return Result(self.id, grasp.name, "optimal", forces=t, objective=V,
                           iterations=steps, solve_time_s=time.perf_counter() - start,
