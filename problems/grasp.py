@@ -52,6 +52,14 @@ def record_layout(n: int) -> tuple[tuple[str, int, tuple[int, ...]], ...]:
     return tuple(layout)
 
 
+@cache
+def _record_slots(n: int) -> tuple[tuple[str, int, int, tuple[int, ...] | None], ...]:
+    """(field, start, stop, shape) of :func:`record_layout` (n contacts), shape None for a
+    one-dimensional field (its slice of the record needs no reshape)."""
+    return tuple((name, start, start + math.prod(shape), shape if len(shape) > 1 else None)
+                 for name, start, shape in record_layout(n))
+
+
 def split_records(records: np.ndarray, n: int) -> dict[str, np.ndarray]:
     """The fields of N stacked records (N, 13 n + 9) of grasps with n contacts, as views
     (N, *shape) — the struct of arrays of a batch."""
@@ -152,13 +160,18 @@ class Grasp:
         n = len(self.models)
         set_ = object.__setattr__
         set_(self, "models", _frozen(self.models, (n,), np.int64))
-        layout = record_layout(n)
-        parts = [np.asarray(getattr(self, name), dtype=float).reshape(shape).ravel()
-                 for name, _, shape in layout]
-        record = np.concatenate(parts)
+        slots = _record_slots(n)
+        parts = [value.ravel() if isinstance(value, np.ndarray) else np.ravel(value)
+                 for value in [getattr(self, name) for name, _, _, _ in slots]]
+        if [part.size for part in parts] != [stop - start for _, start, stop, _ in slots]:
+            # a field of the wrong size: the error numpy's reshape gives for it
+            parts = [np.asarray(getattr(self, name), dtype=float).reshape(shape).ravel()
+                     for name, _, shape in record_layout(n)]
+        record = np.concatenate(parts, dtype=float)
         record.setflags(write=False)
-        for (name, start, shape), part in zip(layout, parts, strict=True):
-            set_(self, name, record[start:start + part.size].reshape(shape))
+        for name, start, stop, shape in slots:
+            view = record[start:stop]
+            set_(self, name, view if shape is None else view.reshape(shape))
         set_(self, "record", record)
 
     # -- construction -------------------------------------------------------------------
