@@ -140,6 +140,10 @@ class Grasp:
     record : (13 n + 9,) every float field above in one read-only block, in the order of
         :data:`RECORD_FIELDS` (the fields are views of it), so that a batch of grasps
         stacks by one copy per grasp.
+    structure : the contact model codes as a tuple, set once at construction (shared by
+        :meth:`with_wrenches`): the key of what is chosen per structure, such as a
+        solver's compiled fast path (an attribute, not a cached property: the first read
+        of a ``functools.cached_property`` takes a lock, ≈ 1–3 µs of a µs solve).
     """
 
     name: str
@@ -155,11 +159,13 @@ class Grasp:
     external_wrench: np.ndarray = field(default_factory=lambda: np.zeros(6))
     hand: Hand | None = None
     record: np.ndarray = field(init=False, repr=False)
+    structure: tuple[int, ...] = field(init=False, repr=False)
 
     def __post_init__(self):
         n = len(self.models)
         set_ = object.__setattr__
         set_(self, "models", _frozen(self.models, (n,), np.int64))
+        set_(self, "structure", tuple(self.models.tolist()))
         slots = _record_slots(n)
         parts = [value.ravel() if isinstance(value, np.ndarray) else np.ravel(value)
                  for value in [getattr(self, name) for name, _, _, _ in slots]]
@@ -278,13 +284,6 @@ class Grasp:
     def model_names(self) -> set[str]:
         """The contact models present in the grasp."""
         return {MODELS[int(c)] for c in np.unique(self.models)}
-
-    @cached_property
-    def structure(self) -> tuple[int, ...]:
-        """The contact model codes as a tuple, computed once per grasp (shared by
-        :meth:`with_wrenches`): the key of what is chosen per structure, such as a
-        solver's compiled fast path."""
-        return tuple(self.models.tolist())
 
     @cached_property
     def offsets(self) -> np.ndarray:

@@ -113,28 +113,34 @@ BOX_FLOOR = 1e-6
 #: the fast path's kernel per structure (:attr:`Grasp.structure`) where a fixed-size one
 #: exists; every other grasp takes :func:`kernels.barrier_solve`
 SPECIAL_KERNELS = {(HARD, HARD): twocontact_kernels.two_hard_solve}
-#: the pre-bound entry points of the fast path's kernels (:func:`bound_entry`)
+#: the pre-bound entry points of the fast path's kernels (:func:`bound_entry`), by kernel
 _ENTRIES: dict = {}
+#: the same entry points by :attr:`Grasp.structure` (one dict lookup per solve)
+_STRUCTURE_ENTRIES: dict = {}
 
 
 def fast_kernel(grasp: Grasp):
     """The compiled fast path for ``grasp``'s structure: :data:`SPECIAL_KERNELS` (two hard
-    contacts: the reduction in closed form) or the general :func:`kernels.barrier_solve`.
-    Both take and return the same (record, models, κ_rel, eps, max_iter, warm) → (code,
-    t, V, steps, κ̄, u)."""
+    contacts: scalar code in the coordinate of ker G) or the general
+    :func:`kernels.barrier_solve`. Both take and return the same (record, models, κ_rel,
+    eps, max_iter, warm) → (code, t, V, steps, κ̄, u)."""
     return SPECIAL_KERNELS.get(grasp.structure, kernels.barrier_solve)
 
 
 def bound_entry(grasp: Grasp):
     """:func:`fast_kernel`'s compiled entry point for a solve without a warm start, bound
-    once per kernel (:func:`gfobench.problems._jit.bound`): every Grasp's record and
-    models are read-only C-contiguous arrays (float64, int64), and the solver passes its
-    κ_rel and eps as floats and max_iter as an int, so the types never change."""
-    kernel = fast_kernel(grasp)
-    entry = _ENTRIES.get(kernel)
+    once per kernel (:func:`gfobench.problems._jit.bound`) and looked up by the grasp's
+    structure: every Grasp's record and models are read-only C-contiguous arrays
+    (float64, int64), and the solver passes its κ_rel and eps as floats and max_iter as
+    an int, so the types never change."""
+    entry = _STRUCTURE_ENTRIES.get(grasp.structure)
     if entry is None:
-        entry = _ENTRIES[kernel] = bound(kernel, grasp.record, grasp.models, KAPPA_REL,
-                                         SETTINGS_EPS["default"], 200, _NO_WARM)
+        kernel = fast_kernel(grasp)
+        entry = _ENTRIES.get(kernel)
+        if entry is None:
+            entry = _ENTRIES[kernel] = bound(kernel, grasp.record, grasp.models, KAPPA_REL,
+                                             SETTINGS_EPS["default"], 200, _NO_WARM)
+        _STRUCTURE_ENTRIES[grasp.structure] = entry
     return entry
 
 
@@ -186,9 +192,9 @@ class BarrierNewton(Solver):
             return super().solve(grasp, settings, warm_start, time_limit)
         start = time.perf_counter()
         try:
-            code, t, V, steps, kappa, _ = bound_entry(grasp)(
-                grasp.record, grasp.models, self.kappa_rel, eps, self.max_iterations,
-                _NO_WARM)
+            entry = _STRUCTURE_ENTRIES.get(grasp.structure) or bound_entry(grasp)
+            code, t, V, steps, kappa, _ = entry(grasp.record, grasp.models, self.kappa_rel,
+                                                eps, self.max_iterations, _NO_WARM)
             if code == kernels.OPTIMAL:
                 return Result(self.id, grasp.name, "optimal", t, V, steps, 0.0,
                               time.perf_counter() - start, None,

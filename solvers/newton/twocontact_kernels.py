@@ -29,9 +29,11 @@ max σ is, and Ω^κ̄ = {y : every σ_ij(y) < −κ̄} is an interval I (Propos
 
 σ and V_κ̄ with their first two derivatives in y are the lane kernel's inline scalar math
 (:mod:`gfobench.solvers.newton.lane_kernels`: ``_setup``, ``_cost``, ``_max_sigma``, on
-lane 0 of a block's data). Per Newton step that is ≈ 90 flops (two square roots, two
-divisions, six φ_κ); a two-disk solve ≈ 1.3 kflop (docs/newton.md). The answers are the
-general path's to the stopping rule's accuracy (``tests/test_twocontact.py``: codes,
+lane 0 of a block's data). Counted from the source: V_κ̄ with ∂V/∂y and ∂²V/∂y² ≈ 180
+flops (two square roots, six φ_κ, a division each for 1/‖p_i‖ and the barrier's φ_κ),
+max σ ≈ 80, the record's setup and the range residual ≈ 130; twodisk-rest (10
+bisections, 5 Newton evaluations, the verdict) ≈ 1.9 kflop (docs/newton.md). The answers
+are the general path's to the stopping rule's accuracy (``tests/test_twocontact.py``: codes,
 forces ≤ 1e-10 and V on random two-finger grasps, infeasible and outside-range loads
 included). Coincident contacts (‖d‖ < :data:`COINCIDENT` · L), a warm start, a point
 where V_κ̄ is not finite or its curvature not positive (p_i = 0, σ's kink) and a
