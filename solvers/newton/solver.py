@@ -418,6 +418,9 @@ class BarrierNewtonPhase1(BarrierNewton):
         Solver.__init__(self, **options)
         self.max_iterations = self.options["max_iterations"]
 
+    #: phase I has no one-call fast path: every solve takes the base class's
+    solve = Solver.solve
+
     def _solve(self, grasp: Grasp, settings: str, warm_start: np.ndarray | None,
                time_limit: float | None) -> Result:
         start = time.perf_counter()
