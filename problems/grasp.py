@@ -60,6 +60,13 @@ def _record_slots(n: int) -> tuple[tuple[str, int, int, tuple[int, ...] | None],
                  for name, start, shape in record_layout(n))
 
 
+@cache
+def _record_sizes(n: int) -> list[int]:
+    """The number of floats of every field of :func:`record_layout` (n contacts); the
+    caller only compares with it."""
+    return [stop - start for _, start, stop, _ in _record_slots(n)]
+
+
 def split_records(records: np.ndarray, n: int) -> dict[str, np.ndarray]:
     """The fields of N stacked records (N, 13 n + 9) of grasps with n contacts, as views
     (N, *shape) — the struct of arrays of a batch."""
@@ -163,22 +170,21 @@ class Grasp:
 
     def __post_init__(self):
         n = len(self.models)
-        set_ = object.__setattr__
-        set_(self, "models", _frozen(self.models, (n,), np.int64))
-        set_(self, "structure", tuple(self.models.tolist()))
-        slots = _record_slots(n)
+        models = _frozen(self.models, (n,), np.int64)
+        slots, sizes = _record_slots(n), _record_sizes(n)
         parts = [value.ravel() if isinstance(value, np.ndarray) else np.ravel(value)
                  for value in [getattr(self, name) for name, _, _, _ in slots]]
-        if [part.size for part in parts] != [stop - start for _, start, stop, _ in slots]:
+        if [part.size for part in parts] != sizes:
             # a field of the wrong size: the error numpy's reshape gives for it
             parts = [np.asarray(getattr(self, name), dtype=float).reshape(shape).ravel()
                      for name, _, shape in record_layout(n)]
         record = np.concatenate(parts, dtype=float)
         record.setflags(write=False)
-        for name, start, stop, shape in slots:
-            view = record[start:stop]
-            set_(self, name, view if shape is None else view.reshape(shape))
-        set_(self, "record", record)
+        # one update of the frozen instance's dict instead of one setattr per field
+        vars(self).update({name: record[start:stop] if shape is None
+                           else record[start:stop].reshape(shape)
+                           for name, start, stop, shape in slots},
+                          record=record, models=models, structure=tuple(models.tolist()))
 
     # -- construction -------------------------------------------------------------------
     @classmethod
