@@ -169,10 +169,11 @@ def test_a_timeout_exits_1(files):
 
 def test_the_solver_is_warmed_up_before_anything_is_timed(files, monkeypatch):
     from gfobench.benchmarks import worker
-    from gfobench.solvers.base import Solver
+    from gfobench.solvers.newton.solver import BarrierNewton
 
     calls = []
-    warm_up, solve = worker.warm_up, Solver.solve
+    # barrier:newton's own solve: it overrides Solver.solve with a lean path
+    warm_up, solve = worker.warm_up, BarrierNewton.solve
 
     def spied_warm_up(solver, settings, time_limit):
         calls.append(("warm-up", solver.id, settings))
@@ -183,7 +184,7 @@ def test_the_solver_is_warmed_up_before_anything_is_timed(files, monkeypatch):
         return solve(self, grasp, *args, **kwargs)
 
     monkeypatch.setattr(worker, "warm_up", spied_warm_up)
-    monkeypatch.setattr(Solver, "solve", spied_solve)
+    monkeypatch.setattr(BarrierNewton, "solve", spied_solve)
     result = runner.invoke(app, ["solve", str(files["fivefinger"]), "--solver",
                                  "barrier:newton", "--settings", "low", "--json"])
     assert result.exit_code == 0, result.output
