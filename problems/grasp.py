@@ -52,6 +52,21 @@ def record_layout(n: int) -> tuple[tuple[str, int, tuple[int, ...]], ...]:
     return tuple(layout)
 
 
+@cache
+def _record_slots(n: int) -> tuple[tuple[str, int, int, tuple[int, ...] | None], ...]:
+    """(field, start, stop, shape) of :func:`record_layout` (n contacts), shape None for a
+    one-dimensional field (its slice of the record needs no reshape)."""
+    return tuple((name, start, start + math.prod(shape), shape if len(shape) > 1 else None)
+                 for name, start, shape in record_layout(n))
+
+
+@cache
+def _record_sizes(n: int) -> list[int]:
+    """The number of floats of every field of :func:`record_layout` (n contacts); the
+    caller only compares with it."""
+    return [stop - start for _, start, stop, _ in _record_slots(n)]
+
+
 def split_records(records: np.ndarray, n: int) -> dict[str, np.ndarray]:
     """The fields of N stacked records (N, 13 n + 9) of grasps with n contacts, as views
     (N, *shape) — the struct of arrays of a batch."""
@@ -132,6 +147,10 @@ class Grasp:
     record : (13 n + 9,) every float field above in one read-only block, in the order of
         :data:`RECORD_FIELDS` (the fields are views of it), so that a batch of grasps
         stacks by one copy per grasp.
+    structure : the contact model codes as a tuple, set once at construction (shared by
+        :meth:`with_wrenches`): the key of what is chosen per structure, such as a
+        solver's compiled fast path (an attribute, not a cached property: the first read
+        of a ``functools.cached_property`` takes a lock, ≈ 1–3 µs of a µs solve).
     """
 
     name: str
@@ -147,19 +166,25 @@ class Grasp:
     external_wrench: np.ndarray = field(default_factory=lambda: np.zeros(6))
     hand: Hand | None = None
     record: np.ndarray = field(init=False, repr=False)
+    structure: tuple[int, ...] = field(init=False, repr=False)
 
     def __post_init__(self):
         n = len(self.models)
-        set_ = object.__setattr__
-        set_(self, "models", _frozen(self.models, (n,), np.int64))
-        layout = record_layout(n)
-        parts = [np.asarray(getattr(self, name), dtype=float).reshape(shape).ravel()
-                 for name, _, shape in layout]
-        record = np.concatenate(parts)
+        models = _frozen(self.models, (n,), np.int64)
+        slots, sizes = _record_slots(n), _record_sizes(n)
+        parts = [value.ravel() if isinstance(value, np.ndarray) else np.ravel(value)
+                 for value in [getattr(self, name) for name, _, _, _ in slots]]
+        if [part.size for part in parts] != sizes:
+            # a field of the wrong size: the error numpy's reshape gives for it
+            parts = [np.asarray(getattr(self, name), dtype=float).reshape(shape).ravel()
+                     for name, _, shape in record_layout(n)]
+        record = np.concatenate(parts, dtype=float)
         record.setflags(write=False)
-        for (name, start, shape), part in zip(layout, parts, strict=True):
-            set_(self, name, record[start:start + part.size].reshape(shape))
-        set_(self, "record", record)
+        # one update of the frozen instance's dict instead of one setattr per field
+        vars(self).update({name: record[start:stop] if shape is None
+                           else record[start:stop].reshape(shape)
+                           for name, start, stop, shape in slots},
+                          record=record, models=models, structure=tuple(models.tolist()))
 
     # -- construction -------------------------------------------------------------------
     @classmethod
@@ -265,13 +290,6 @@ class Grasp:
     def model_names(self) -> set[str]:
         """The contact models present in the grasp."""
         return {MODELS[int(c)] for c in np.unique(self.models)}
-
-    @cached_property
-    def structure(self) -> tuple[int, ...]:
-        """The contact model codes as a tuple, computed once per grasp (shared by
-        :meth:`with_wrenches`): the key of what is chosen per structure, such as a
-        solver's compiled fast path."""
-        return tuple(self.models.tolist())
 
     @cached_property
     def offsets(self) -> np.ndarray:

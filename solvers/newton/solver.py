@@ -81,7 +81,7 @@ from gfobench.problems.contacts import HARD
 from gfobench.problems.cost import KAPPA_REL
 
 from .. import common
-from ..base import Backend, Result, Solver
+from ..base import Backend, Result, Settings, Solver
 from ..options import Option
 from . import kernels, phase1_kernels, twocontact_kernels
 
@@ -113,28 +113,34 @@ BOX_FLOOR = 1e-6
 #: the fast path's kernel per structure (:attr:`Grasp.structure`) where a fixed-size one
 #: exists; every other grasp takes :func:`kernels.barrier_solve`
 SPECIAL_KERNELS = {(HARD, HARD): twocontact_kernels.two_hard_solve}
-#: the pre-bound entry points of the fast path's kernels (:func:`bound_entry`)
+#: the pre-bound entry points of the fast path's kernels (:func:`bound_entry`), by kernel
 _ENTRIES: dict = {}
+#: the same entry points by :attr:`Grasp.structure` (one dict lookup per solve)
+_STRUCTURE_ENTRIES: dict = {}
 
 
 def fast_kernel(grasp: Grasp):
     """The compiled fast path for ``grasp``'s structure: :data:`SPECIAL_KERNELS` (two hard
-    contacts: the reduction in closed form) or the general :func:`kernels.barrier_solve`.
-    Both take and return the same (record, models, κ_rel, eps, max_iter, warm) → (code,
-    t, V, steps, κ̄, u)."""
+    contacts: scalar code in the coordinate of ker G) or the general
+    :func:`kernels.barrier_solve`. Both take and return the same (record, models, κ_rel,
+    eps, max_iter, warm) → (code, t, V, steps, κ̄, u)."""
     return SPECIAL_KERNELS.get(grasp.structure, kernels.barrier_solve)
 
 
 def bound_entry(grasp: Grasp):
     """:func:`fast_kernel`'s compiled entry point for a solve without a warm start, bound
-    once per kernel (:func:`gfobench.problems._jit.bound`): every Grasp's record and
-    models are read-only C-contiguous arrays (float64, int64), and the solver passes its
-    κ_rel and eps as floats and max_iter as an int, so the types never change."""
-    kernel = fast_kernel(grasp)
-    entry = _ENTRIES.get(kernel)
+    once per kernel (:func:`gfobench.problems._jit.bound`) and looked up by the grasp's
+    structure: every Grasp's record and models are read-only C-contiguous arrays
+    (float64, int64), and the solver passes its κ_rel and eps as floats and max_iter as
+    an int, so the types never change."""
+    entry = _STRUCTURE_ENTRIES.get(grasp.structure)
     if entry is None:
-        entry = _ENTRIES[kernel] = bound(kernel, grasp.record, grasp.models, KAPPA_REL,
-                                         SETTINGS_EPS["default"], 200, _NO_WARM)
+        kernel = fast_kernel(grasp)
+        entry = _ENTRIES.get(kernel)
+        if entry is None:
+            entry = _ENTRIES[kernel] = bound(kernel, grasp.record, grasp.models, KAPPA_REL,
+                                             SETTINGS_EPS["default"], 200, _NO_WARM)
+        _STRUCTURE_ENTRIES[grasp.structure] = entry
     return entry
 
 
@@ -174,6 +180,33 @@ class BarrierNewton(Solver):
         return True
 
     # -- the fast path: one compiled call --------------------------------------------
+    def solve(self, grasp: Grasp, settings: Settings = "default",
+              warm_start: Result | np.ndarray | None = None,
+              time_limit: float | None = None) -> Result:
+        """:meth:`Solver.solve` (the same checks, results and ``info``), lean for the
+        common call: without a warm start or a time limit, the checks are one dict lookup
+        (every grasp is supported) and the kernel's answer becomes the Result directly;
+        every other call takes :meth:`Solver.solve`."""
+        eps = SETTINGS_EPS.get(settings)
+        if eps is None or warm_start is not None or time_limit is not None:
+            return super().solve(grasp, settings, warm_start, time_limit)
+        start = time.perf_counter()
+        try:
+            entry = _STRUCTURE_ENTRIES.get(grasp.structure) or bound_entry(grasp)
+            code, t, V, steps, kappa, _ = entry(grasp.record, grasp.models, self.kappa_rel,
+                                                eps, self.max_iterations, _NO_WARM)
+            if code == kernels.OPTIMAL:
+                return Result(self.id, grasp.name, "optimal", t, V, steps, 0.0,
+                              time.perf_counter() - start, None,
+                              {"kappa": kappa, "reductions": 0, "proposition": 2,
+                               "warm_start": False, "options": self.options_info,
+                               "settings": settings})
+            result = self._conclude(grasp, settings, None, None, start, code, t, V, steps,
+                                    kappa)
+        except Exception as error:  # as Solver.solve: a crash is a failed result
+            result = self.crashed(grasp, error, start)
+        return self.stamped(result, settings)
+
     def _solve(self, grasp: Grasp, settings: str, warm_start: np.ndarray | None,
                time_limit: float | None) -> Result:
         start = time.perf_counter()
@@ -186,6 +219,15 @@ class BarrierNewton(Solver):
             code, t, V, steps, kappa, u = fast_kernel(grasp)(
                 grasp.record, grasp.models, self.kappa_rel, eps, self.max_iterations,
                 _warm(grasp, warm_start))
+        return self._conclude(grasp, settings, warm_start, time_limit, start, code, t, V,
+                              steps, kappa)
+
+    def _conclude(self, grasp: Grasp, settings: str, warm_start: np.ndarray | None,
+                  time_limit: float | None, start: float, code: int, t: np.ndarray,
+                  V: float, steps: int, kappa: float) -> Result:
+        """The Result of the fast path's kernel answer (code, t, V, steps, κ̄): optimal,
+        the range certificate, the rest of the procedure in Python (NOT_IN_OMEGA) or
+        failed; ``start`` is the solve's ``time.perf_counter()``."""
         if code == kernels.OPTIMAL:
             return Result(self.id, grasp.name, "optimal", forces=t, objective=V,
                           iterations=steps, solve_time_s=time.perf_counter() - start,
@@ -375,6 +417,9 @@ class BarrierNewtonPhase1(BarrierNewton):
     def __init__(self, **options):
         Solver.__init__(self, **options)
         self.max_iterations = self.options["max_iterations"]
+
+    #: phase I has no one-call fast path: every solve takes the base class's
+    solve = Solver.solve
 
     def _solve(self, grasp: Grasp, settings: str, warm_start: np.ndarray | None,
                time_limit: float | None) -> Result:
