@@ -242,8 +242,7 @@ class Tracker:
             kernels.project(t, GrT, wr, np.empty(GrT.shape[1]))
         fixed = None
         if law == "predictor" and g.structure == (HARD, HARD):
-            fixed = tracking_kernels.make_two_hard_state(float(gain), kappa, geo, g.positions,
-                                                        g.reference_point, t)
+            fixed = tracking_kernels.make_two_hard_state(float(gain), kappa, geo, GrT, T, t)
         if fixed is not None:
             self._F, self._I = fixed, None
             self.t = fixed[tracking_kernels.X_T:tracking_kernels.X_T + 6]

@@ -33,7 +33,6 @@ from .layout_kernels import (
     work_size,
 )
 from .step_kernels import kkt_step, null_basis, null_space_step
-from .twocontact_kernels import two_hard_reduction
 from .value_kernels import barrier_derivatives
 
 #: the tracking laws
@@ -146,21 +145,17 @@ def state_gradient_norm(F, I):
                                                 6, 18)).tolist())
 
 
-def make_two_hard_state(gain: float, kappa: float, geo, positions, reference_point, t):
-    """The flat float state (:data:`X_SIZE`,) of the predictor on two hard contacts at
-    positions (2, 3) [m] about ``reference_point`` (3,) [m], from t (6,) [N] and the
-    grasp's ``geo``: P's columns are the particular solutions of the unit wrenches
-    (:func:`gfobench.solvers.newton.twocontact_kernels.two_hard_reduction`), a the basis
-    of ker G of its row space (:func:`gfobench.solvers.newton.kernels.null_basis`).
-    Returns None when the contacts coincide (no closed form; the general state serves)."""
+def make_two_hard_state(gain: float, kappa: float, geo, GrT, T, t):
+    """The flat float state (:data:`X_SIZE`,) of the predictor on two hard contacts, from
+    t (6,) [N], the grasp's ``geo`` and its reduced equilibrium (GrT (6, r) orthonormal,
+    T (6, r): Gr t + Tᵀw = 0, :func:`gfobench.solvers.newton.kernels.prepare`): P = −GrT Tᵀ
+    maps w to the least-norm particular solution, a is the basis of ker G of the row space
+    (:func:`gfobench.solvers.newton.kernels.null_basis`). Returns None unless ker G is the
+    one line of two distinct contacts (r = 5; coincident contacts: the general state)."""
+    if GrT.shape != (6, 5):
+        return None
     F = np.zeros(X_SIZE)
-    GrT, wr, column = np.empty((6, 5)), np.empty(5), np.empty(6)
-    P = F[X_P:X_A].reshape((6, 6))
-    for q in range(6):
-        ok, _ = two_hard_reduction(positions, reference_point, np.eye(6)[q], GrT, wr, column)
-        if not ok:
-            return None
-        P[:, q] = column
+    F[X_P:X_A] = np.ravel(-(GrT @ T.T))
     A = np.zeros((6, 6))
     null_basis(GrT, A)
     F[X_GAIN], F[X_KAPPA] = gain, kappa
