@@ -173,6 +173,24 @@ def solve_all(records, models, kappa_rel, eps, m_factor, max_reductions, max_ite
 
 
 @njit
+def finish(records, models, kappa_rel, eps, m_factor, max_reductions, max_iter, safety,
+           grid_steps, box_floor, threshold_rel, gap_rel, codes, forces, values, steps,
+           undecided):
+    """The grasps a lane kernel left (codes[k] == ``undecided``) through :func:`solve_one`,
+    their rows of codes, forces, values and steps overwritten (arguments as in
+    :func:`solve_all`)."""
+    u = np.zeros(6)
+    scr = kernels.make_scratch()
+    work = kernels.make_work(models.shape[0], forces.shape[1])
+    for k in range(records.shape[0]):
+        if codes[k] == undecided:
+            codes[k], values[k], steps[k] = solve_one(
+                records[k], models, kappa_rel, eps, m_factor, max_reductions, max_iter,
+                safety, grid_steps, box_floor, threshold_rel, gap_rel, forces[k], u, scr,
+                work)
+
+
+@njit
 def pack_records(positions, normals, mu, fmin, fmax, weights, torsion, reference_point,
                  wrench):
     """The records (N, 13 n + 9) of N grasps given as a struct of arrays (the fields of

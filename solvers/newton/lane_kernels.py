@@ -201,8 +201,9 @@ def two_hard(records, kappa_rel, codes, forces, values, steps):
     ----------
     records : (N, 35) the grasps' records (SI units);  kappa_rel : κ̄ / min fmin.
     codes (N,), forces (N, 6), values (N,), steps (N,) : out; a decided lane gets OPTIMAL
-    (its forces [N], V_0 and Newton steps) or INFEASIBLE (NaN forces and V, 0 steps), every
-    other lane UNDECIDED.
+    (its forces [N], V_0 and Newton steps) or INFEASIBLE (NaN forces and V; as its steps
+    the BISECTIONS of the margin search that decided it, no Newton step), every other lane
+    UNDECIDED.
     """
     N = records.shape[0]
     X = np.empty(ROWS * BLOCK)
@@ -242,7 +243,7 @@ def two_hard(records, kappa_rel, codes, forces, values, steps):
             elif codes[b0 + l] == kernels.INFEASIBLE:
                 forces[b0 + l, :] = np.nan
                 values[b0 + l] = np.nan
-                steps[b0 + l] = 0
+                steps[b0 + l] = BISECTIONS
 
 
 @njit
@@ -317,13 +318,7 @@ def solve_two_hard(records, models, kappa_rel, eps, m_factor, max_reductions, ma
     values = np.empty(N)
     steps = np.empty(N, dtype=np.int64)
     two_hard(records, kappa_rel, codes, forces, values, steps)
-    u = np.zeros(6)
-    scr = kernels.make_scratch()
-    work = kernels.make_work(2, 6)
-    for k in range(N):
-        if codes[k] == UNDECIDED:
-            codes[k], values[k], steps[k] = batch_kernels.solve_one(
-                records[k], models, kappa_rel, eps, m_factor, max_reductions, max_iter,
-                safety, grid_steps, box_floor, threshold_rel, gap_rel, forces[k], u, scr,
-                work)
+    batch_kernels.finish(records, models, kappa_rel, eps, m_factor, max_reductions, max_iter,
+                         safety, grid_steps, box_floor, threshold_rel, gap_rel, codes,
+                         forces, values, steps, UNDECIDED)
     return codes, forces, values, steps
