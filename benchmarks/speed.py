@@ -338,7 +338,7 @@ def batch_mix_rates(count: int, repeats: int = 5, seed: int = 1) -> list[dict]:
     """Rows of solve_arrays rates [solves/s, CPU time of one core] for the structures the
     batch chooses kernels for: two-disk loads with 60 % overloads (vertical 14–30 N, the
     rest as in :func:`batch_rates`; the lane kernel and the procedure in compiled code)
-    and hard n = 8 sphere grasps (the general compiled loop) under 0–1.5 times the
+    and hard n = 8 sphere grasps (the lane kernel of n hard contacts) under 0–1.5 times the
     half-load member's wrench. Medians over ``repeats`` calls; the statuses and the
     checker's verdict on every force vector of the first call (untimed)."""
     from gfobench.problems.grasp import split_records

@@ -28,7 +28,8 @@ KERNEL_SOURCES = ("problems/_jit.py", "problems/contacts.py", "problems/cost.py"
                   "solvers/newton/layout_kernels.py", "solvers/newton/value_kernels.py",
                   "solvers/newton/step_kernels.py", "solvers/newton/phase1_kernels.py",
                   "solvers/newton/tracking_kernels.py", "solvers/newton/twocontact_kernels.py",
-                  "solvers/newton/batch_kernels.py", "solvers/newton/lane_kernels.py")
+                  "solvers/newton/batch_kernels.py", "solvers/newton/lane_kernels.py",
+                  "solvers/newton/hard_lane_kernels.py")
 
 
 @cache

@@ -15,9 +15,18 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from gfobench.problems import instances
-from gfobench.problems.check import check
+from gfobench.problems.check import SETTINGS_TOL, check
 from gfobench.solvers import get
-from gfobench.solvers.newton.batch import FIELDS, TWO_HARD, solve_arrays, solve_batch
+from gfobench.solvers.newton import batch_kernels
+from gfobench.solvers.newton.batch import (
+    FIELDS,
+    STATUSES,
+    _status_index,
+    kernel_for,
+    solve_arrays,
+    solve_batch,
+)
+from gfobench.solvers.newton.solver import BORDER_GAP, BOX_FLOOR, GRID_STEPS, SETTINGS_EPS
 
 
 def mixed_grasps() -> list:
@@ -38,15 +47,17 @@ def mixed_grasps() -> list:
 def assert_single_answers(grasps, batch):
     """Every row of ``batch`` is ``barrier:newton``'s answer for its grasp: the same status,
     forces within 1e-10 of the largest force (bitwise and the same Newton steps from the
-    general compiled loop, which runs the single solver's kernels), NaN rows where there
-    are none, and the checker passes them. Returns the statuses seen."""
+    general compiled loop, which runs the single solver's kernels; 5e-10 from a lane
+    kernel, whose minimizer is more accurate than the single solver's at ``default``),
+    NaN rows where there are none, and the checker passes them. Returns the statuses
+    seen."""
     solver = get("barrier:newton")
     statuses = set()
     for k, grasp in enumerate(grasps):
         single = solver.solve(grasp)
         statuses.add(single.status)
         assert batch.status[k] == single.status, grasp.name
-        general = not np.array_equal(grasp.models, TWO_HARD)
+        general = kernel_for(grasp.models) is batch_kernels.solve_all
         if general:
             assert batch.iterations[k] == (single.iterations or 0)
         if single.forces is None:
@@ -54,7 +65,7 @@ def assert_single_answers(grasps, batch):
             continue
         scale = np.max(np.abs(single.forces))
         error = np.max(np.abs(batch.forces[k, : grasp.size] - single.forces))
-        assert error <= (1e-12 if general else 1e-10) * scale, grasp.name
+        assert error <= (1e-12 if general else 5e-10) * scale, grasp.name
         assert batch.objective[k] == pytest.approx(single.objective,
                                                    rel=1e-12 if general else 1e-9)
         assert check(grasp, batch.forces[k, : grasp.size]).passed
@@ -85,6 +96,42 @@ def test_two_hard_contacts_agree_with_the_single_solver(seed, infeasible):
     grasps += [oracle.loaded_grasp(seed + k, ["hard", "hard"], float(rng.uniform(0.0, 40.0)))
                for k in range(4)]
     assert_single_answers(grasps, solve_batch(grasps))
+
+
+def test_hard_lanes_agree_with_the_general_loop():
+    """The lane kernel of n ≥ 3 hard contacts against the general compiled loop on the
+    same records: random hard grasps n = 3 … 8 of the oracle under loads 0–60 N (feasible
+    and infeasible) and a sphere member at 0–3 times its half load. The statuses equal
+    the general loop's at ``default``, the optimal forces are within 1e-10 of the largest
+    force of the general loop's at ``high`` (the tighter minimizer)."""
+    rng = np.random.default_rng(3)
+    grasps = [oracle.loaded_grasp(k, ["hard"] * (3 + k % 6), float(rng.uniform(0.0, 60.0)))
+              for k in range(30)]
+    sphere = instances.build("sphere-n8-s0-lr0.5")
+    grasps += sphere.with_wrenches(sphere.external_wrench[None] * rng.uniform(0, 3, (10, 1)))
+    statuses = set()
+    for n in sorted({g.n_contacts for g in grasps}):
+        group = [g for g in grasps if g.n_contacts == n]
+        models = group[0].models
+        assert kernel_for(models) is not batch_kernels.solve_all
+        records = np.stack([g.record for g in group])
+        lanes = solve_batch(group)
+        codes, _, _, _ = general(records, models, "default")
+        _, forces, _, _ = general(records, models, "high")
+        assert np.array_equal(lanes.status, STATUSES[_status_index(codes)])
+        optimal = lanes.status == "optimal"
+        scale = np.max(np.abs(forces[optimal]), axis=1)
+        error = np.max(np.abs(lanes.forces[optimal] - forces[optimal]), axis=1)
+        assert np.all(error <= 1e-10 * scale)
+        statuses |= set(lanes.status)
+    assert statuses >= {"optimal", "infeasible"}
+
+
+def general(records, models, level):
+    """The general compiled loop on ``records`` at accuracy ``level`` (default options)."""
+    return batch_kernels.solve_all(records, models, 1e-2, SETTINGS_EPS[level], 10.0, 4, 200,
+                                   10.0, GRID_STEPS, BOX_FLOOR,
+                                   max(1e-6, 10.0 * SETTINGS_TOL[level]), BORDER_GAP)
 
 
 def test_struct_of_arrays_input():

@@ -7,7 +7,10 @@ grasp, :func:`gfobench.problems.grasp.record_layout`) and solved by one compiled
 procedure of a single ``barrier:newton`` solve: G, its reduction, the test w ∈ range(G),
 Newton on V_κ̄ and Proposition 2, and where that fails the Proposition-3 box test (Δk
 grid, phase I on the box) and the κ reductions — no grasp returns to Python, so every
-answer is the single solve's. One core, no threads.
+answer is the single solve's. Two structures first go through a lane kernel laid out for
+SIMD (two hard contacts, :mod:`.lane_kernels`; n ≥ 3 hard contacts,
+:mod:`.hard_lane_kernels`), which leaves to that loop every grasp it does not decide
+(:func:`kernel_for`). One core, no threads.
 
 :func:`solve_arrays` takes the struct of arrays directly (the fast entry point);
 :func:`solve_batch` takes :class:`~gfobench.problems.Grasp` objects and stacks them. The
@@ -28,7 +31,7 @@ from gfobench.problems.contacts import HARD
 from gfobench.problems.grasp import RECORD_FIELDS
 
 from ..frames import force_columns, force_rows
-from . import batch_kernels, kernels, lane_kernels
+from . import batch_kernels, hard_lane_kernels, kernels, lane_kernels
 from .solver import BORDER_GAP, BOX_FLOOR, GRID_STEPS, SETTINGS_EPS, BarrierNewton
 
 #: the per-grasp fields of a batch, in :func:`solve_arrays`' order (a Grasp's record
@@ -51,7 +54,8 @@ class BatchResult:
     forces : (N, len t) t [N, N·m] of each grasp, a NaN row where not ``optimal`` (a
         shorter t of a mixed :func:`solve_batch` padded with NaN).
     objective : (N,) V_0 at the forces (NaN where not ``optimal``).
-    iterations : (N,) int, Newton steps (0 for a wrench outside range(G)).
+    iterations : (N,) int, Newton steps (0 for a wrench outside range(G); a lane
+        kernel's own count where it decided the grasp, see docs/newton.md "Batch").
     """
 
     status: np.ndarray
@@ -151,14 +155,25 @@ def _solve_records(models: np.ndarray, records: np.ndarray, settings: str,
         raise ValueError(f"settings must be one of {sorted(SETTINGS_EPS)}, not {settings!r}")
     solver = BarrierNewton(**options)
     threshold = max(1e-6, 10.0 * SETTINGS_TOL[settings])
-    two_hard = np.array_equal(models, TWO_HARD)
-    kernel = lane_kernels.solve_two_hard if two_hard else batch_kernels.solve_all
+    kernel = kernel_for(models)
     codes, forces, V, steps = kernel(
         _read_only(records, float), _read_only(models, np.int64), solver.kappa_rel,
         SETTINGS_EPS[settings], solver.m, solver.max_reductions, solver.max_iterations,
         solver.safety, GRID_STEPS, BOX_FLOOR, threshold, BORDER_GAP)
     return BatchResult(status=STATUSES[_status_index(codes)], forces=forces, objective=V,
                        iterations=steps)
+
+
+def kernel_for(models: np.ndarray):
+    """The batch kernel for grasps with ``models`` ((n,) int codes): the lane kernel of two
+    hard contacts (:mod:`.lane_kernels`), of n ≥ 3 hard contacts
+    (:mod:`.hard_lane_kernels`; both finish the lanes they leave by the general loop), or
+    the general compiled loop (:func:`.batch_kernels.solve_all`)."""
+    if np.array_equal(models, TWO_HARD):
+        return lane_kernels.solve_two_hard
+    if models.shape[0] >= 3 and np.all(models == HARD):
+        return hard_lane_kernels.solve_hard
+    return batch_kernels.solve_all
 
 
 def _status_index(codes: np.ndarray) -> np.ndarray:
