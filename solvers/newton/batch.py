@@ -28,7 +28,7 @@ import pandas as pd
 from gfobench.problems import Grasp
 from gfobench.problems.check import SETTINGS_TOL
 from gfobench.problems.contacts import HARD
-from gfobench.problems.grasp import RECORD_FIELDS
+from gfobench.problems.grasp import RECORD_FIELDS, split_records
 
 from ..frames import force_columns, force_rows
 from . import batch_kernels, hard_lane_kernels, kernels, lane_kernels
@@ -145,19 +145,36 @@ def solve_arrays(models, positions, normals, mu, fmin, fmax, weights, torsion, r
             raise ValueError(f"solve_arrays: {name} must have shape {shape} (N = {N}, "
                              f"n = {n}), not {array.shape}")
         arrays.append(array)
-    return _solve_records(models, batch_kernels.pack_records(*arrays), settings, options)
+    kernel = kernel_for(models)
+    if kernel is lane_kernels.solve_two_hard:
+        return _run(kernel, arrays, models, settings, options)
+    records = batch_kernels.pack_records(*arrays, np.arange(N))
+    return _run(kernel, [records], models, settings, options)
 
 
 def _solve_records(models: np.ndarray, records: np.ndarray, settings: str,
                    options: dict) -> BatchResult:
-    """One compiled batch over ``records`` (N, 13 n + 9) of grasps with ``models``."""
+    """One compiled batch over ``records`` (N, 13 n + 9) of grasps with ``models`` (the
+    two-hard-contact lanes take the struct of arrays: the records' fields, copied
+    contiguous)."""
+    kernel = kernel_for(models)
+    if kernel is lane_kernels.solve_two_hard:
+        fields = split_records(records, models.shape[0]).values()
+        return _run(kernel, [np.ascontiguousarray(v) for v in fields], models, settings,
+                    options)
+    return _run(kernel, [records], models, settings, options)
+
+
+def _run(kernel, data: list[np.ndarray], models: np.ndarray, settings: str,
+         options: dict) -> BatchResult:
+    """``kernel`` (:func:`kernel_for`) on ``data`` (the records, or for the two-hard
+    lanes the struct of arrays) with the solver's options and the settings' constants."""
     if settings not in SETTINGS_EPS:
         raise ValueError(f"settings must be one of {sorted(SETTINGS_EPS)}, not {settings!r}")
     solver = BarrierNewton(**options)
     threshold = max(1e-6, 10.0 * SETTINGS_TOL[settings])
-    kernel = kernel_for(models)
     codes, forces, V, steps = kernel(
-        _read_only(records, float), _read_only(models, np.int64), solver.kappa_rel,
+        *[_read_only(a, float) for a in data], _read_only(models, np.int64), solver.kappa_rel,
         SETTINGS_EPS[settings], solver.m, solver.max_reductions, solver.max_iterations,
         solver.safety, GRID_STEPS, BOX_FLOOR, threshold, BORDER_GAP)
     return BatchResult(status=STATUSES[_status_index(codes)], forces=forces, objective=V,

@@ -192,14 +192,16 @@ def finish(records, models, kappa_rel, eps, m_factor, max_reductions, max_iter, 
 
 @njit
 def pack_records(positions, normals, mu, fmin, fmax, weights, torsion, reference_point,
-                 wrench):
-    """The records (N, 13 n + 9) of N grasps given as a struct of arrays (the fields of
-    :func:`.kernels.grasp_fields` with a leading N), written through the record's own
-    field views (one pass; ``np.concatenate`` along rows costs ≈ 0.4 µs a grasp)."""
-    N, n = mu.shape
-    records = np.empty((N, 13 * n + 9))
-    for k in range(N):
-        P, Nn, M, F0, F1, Wt, Tq, R, Wr = kernels.grasp_fields(records[k], n)
+                 wrench, rows):
+    """The records (len(rows), 13 n + 9) of the grasps ``rows`` (int indices) of a struct
+    of arrays (the fields of :func:`.kernels.grasp_fields` with a leading N), written
+    through the record's own field views (one pass; ``np.concatenate`` along rows costs
+    ≈ 0.4 µs a grasp)."""
+    n = mu.shape[1]
+    records = np.empty((rows.shape[0], 13 * n + 9))
+    for j in range(rows.shape[0]):
+        k = rows[j]
+        P, Nn, M, F0, F1, Wt, Tq, R, Wr = kernels.grasp_fields(records[j], n)
         P[:, :] = positions[k]
         Nn[:, :] = normals[k]
         M[:] = mu[k]

@@ -30,7 +30,6 @@ import numpy as np
 from gfobench.problems._jit import njit
 from gfobench.problems.contacts import friction_alpha_kernel as friction_alpha
 from gfobench.problems.cost import phi_at
-from gfobench.problems.grasp import record_layout
 from gfobench.problems.sigma import hard_rows
 
 from . import batch_kernels, kernels
@@ -57,12 +56,6 @@ RANGE_REL = 1e-13
 INFEASIBLE_REL = 1e-3
 #: a lane's code before it is decided (left to the general loop)
 UNDECIDED = -1
-
-#: the record's columns of a grasp with two contacts
-_START = {name: start for name, start, _ in record_layout(2)}
-POSITIONS, NORMALS, MU, FMIN = (_START[k] for k in ("positions", "normals", "mu", "fmin"))
-FMAX, WEIGHTS, REFERENCE, WRENCH = (_START[k] for k in ("fmax", "weights", "reference_point",
-                                                         "external_wrench"))
 
 
 #: the rows of a block's lane data X (ROWS · BLOCK,), row-major (:func:`_setup`): the
@@ -194,18 +187,20 @@ def _newton(X, S, out, size):
 
 
 @njit
-def two_hard(records, kappa_rel, codes, forces, values, steps):
+def two_hard(positions, normals, mu, fmin, fmax, weights, reference_point, wrench, kappa_rel,
+             codes, forces, values, steps):
     """The lane kernel (module docstring) over N grasps with two hard contacts.
 
     Parameters
     ----------
-    records : (N, 35) the grasps' records (SI units);  kappa_rel : κ̄ / min fmin.
+    positions … wrench : the grasps' fields (:func:`solve_two_hard`; SI units);
+    kappa_rel : κ̄ / min fmin.
     codes (N,), forces (N, 6), values (N,), steps (N,) : out; a decided lane gets OPTIMAL
     (its forces [N], V_0 and Newton steps) or INFEASIBLE (NaN forces and V; as its steps
     the BISECTIONS of the margin search that decided it, no Newton step), every other lane
     UNDECIDED.
     """
-    N = records.shape[0]
+    N = mu.shape[0]
     X = np.empty(ROWS * BLOCK)
     S = np.zeros(STATE * BLOCK)
     out = np.zeros(STATE * BLOCK)
@@ -213,7 +208,8 @@ def two_hard(records, kappa_rel, codes, forces, values, steps):
     for b0 in range(0, N, BLOCK):
         size = min(BLOCK, N - b0)
         for l in range(size):
-            usable[l] = _setup(records[b0 + l], X, l, kappa_rel)
+            usable[l] = _setup(positions, normals, mu, fmin, fmax, weights, reference_point,
+                               wrench, b0 + l, X, l, kappa_rel)
             S[LO * BLOCK + l] = -X[HALF * BLOCK + l]
             S[HI * BLOCK + l] = X[HALF * BLOCK + l]
         for _ in range(BISECTIONS):
@@ -247,18 +243,20 @@ def two_hard(records, kappa_rel, codes, forces, values, steps):
 
 
 @njit
-def _setup(record, X, l, kappa_rel):
-    """Lane l's data (the rows of :data:`ROWS`) from a grasp's record; returns whether
-    the lane can be decided here (w clearly in range(G), distinct contacts)."""
-    rx, ry, rz = record[REFERENCE], record[REFERENCE + 1], record[REFERENCE + 2]
-    fx, fy, fz = record[WRENCH], record[WRENCH + 1], record[WRENCH + 2]
-    tx, ty, tz = record[WRENCH + 3], record[WRENCH + 4], record[WRENCH + 5]
-    dx = record[POSITIONS] - record[POSITIONS + 3]
-    dy = record[POSITIONS + 1] - record[POSITIONS + 4]
-    dz = record[POSITIONS + 2] - record[POSITIONS + 5]
-    qx = record[POSITIONS + 3] - rx
-    qy = record[POSITIONS + 4] - ry
-    qz = record[POSITIONS + 5] - rz
+def _setup(positions, normals, mu, fmin, fmax, weights, reference_point, wrench, k, X, l,
+           kappa_rel):
+    """Lane l's data (the rows of :data:`ROWS`) from grasp k of the struct of arrays (the
+    fields of :func:`solve_two_hard`, read in place: no record is packed); returns
+    whether the lane can be decided here (w clearly in range(G), distinct contacts)."""
+    rx, ry, rz = reference_point[k, 0], reference_point[k, 1], reference_point[k, 2]
+    fx, fy, fz = wrench[k, 0], wrench[k, 1], wrench[k, 2]
+    tx, ty, tz = wrench[k, 3], wrench[k, 4], wrench[k, 5]
+    dx = positions[k, 0, 0] - positions[k, 1, 0]
+    dy = positions[k, 0, 1] - positions[k, 1, 1]
+    dz = positions[k, 0, 2] - positions[k, 1, 2]
+    qx = positions[k, 1, 0] - rx
+    qy = positions[k, 1, 1] - ry
+    qz = positions[k, 1, 2] - rz
     # d × p₁ = b = q × f − τ (q = c₂ − r), p₁ = b × d / ‖d‖² + y e
     bx = qy * fz - qz * fy - tx
     by = qz * fx - qx * fz - ty
@@ -274,13 +272,13 @@ def _setup(record, X, l, kappa_rel):
     X[(A + 4) * BLOCK + l] = -fy - X[(A + 1) * BLOCK + l]
     X[(A + 5) * BLOCK + l] = -fz - X[(A + 2) * BLOCK + l]
     X[E * BLOCK + l], X[(E + 1) * BLOCK + l], X[(E + 2) * BLOCK + l] = dx / L, dy / L, dz / L
-    for k in range(6):
-        X[(NRM + k) * BLOCK + l] = record[NORMALS + k]
-        X[(W + k) * BLOCK + l] = record[WEIGHTS + k]
     for i in range(2):
-        X[(ALPHA + i) * BLOCK + l] = _alpha(record[MU + i])
-        X[(FMIN_ + i) * BLOCK + l] = record[FMIN + i]
-        X[(FMAX_ + i) * BLOCK + l] = record[FMAX + i]
+        for c in range(3):
+            X[(NRM + 3 * i + c) * BLOCK + l] = normals[k, i, c]
+            X[(W + 3 * i + c) * BLOCK + l] = weights[k, i, c]
+        X[(ALPHA + i) * BLOCK + l] = _alpha(mu[k, i])
+        X[(FMIN_ + i) * BLOCK + l] = fmin[k, i]
+        X[(FMAX_ + i) * BLOCK + l] = fmax[k, i]
     X[KAPPA * BLOCK + l] = kappa_rel * min(X[FMIN_ * BLOCK + l], X[(FMIN_ + 1) * BLOCK + l])
     a1 = np.sqrt(X[A * BLOCK + l] ** 2 + X[(A + 1) * BLOCK + l] ** 2
                  + X[(A + 2) * BLOCK + l] ** 2)
@@ -308,17 +306,33 @@ def _finish(y, X, l, moved, k, codes, forces, values, steps):
 
 
 @njit
-def solve_two_hard(records, models, kappa_rel, eps, m_factor, max_reductions, max_iter,
+def solve_two_hard(positions, normals, mu, fmin, fmax, weights, torsion, reference_point,
+                   wrench, models, kappa_rel, eps, m_factor, max_reductions, max_iter,
                    safety, grid_steps, box_floor, threshold_rel, gap_rel):
-    """:func:`.batch_kernels.solve_all` for two hard contacts: :func:`two_hard`, then the
-    general loop on the lanes it left (same arguments and returns)."""
-    N = records.shape[0]
+    """:func:`.batch_kernels.solve_all` for two hard contacts, from the struct of arrays
+    (the fields of :func:`.batch_kernels.pack_records`, N grasps): :func:`two_hard`, then
+    the general loop on the lanes it left, whose records alone are packed (the other
+    arguments and the returns as in solve_all)."""
+    N = mu.shape[0]
     codes = np.empty(N, dtype=np.int64)
     forces = np.empty((N, 6))
     values = np.empty(N)
     steps = np.empty(N, dtype=np.int64)
-    two_hard(records, kappa_rel, codes, forces, values, steps)
-    batch_kernels.finish(records, models, kappa_rel, eps, m_factor, max_reductions, max_iter,
-                         safety, grid_steps, box_floor, threshold_rel, gap_rel, codes,
-                         forces, values, steps, UNDECIDED)
+    two_hard(positions, normals, mu, fmin, fmax, weights, reference_point, wrench, kappa_rel,
+             codes, forces, values, steps)
+    rows = np.flatnonzero(codes == UNDECIDED)
+    if rows.shape[0]:
+        records = batch_kernels.pack_records(positions, normals, mu, fmin, fmax, weights,
+                                             torsion, reference_point, wrench, rows)
+        left = np.full(rows.shape[0], UNDECIDED)
+        left_forces = np.empty((rows.shape[0], 6))
+        left_values = np.empty(rows.shape[0])
+        left_steps = np.empty(rows.shape[0], dtype=np.int64)
+        batch_kernels.finish(records, models, kappa_rel, eps, m_factor, max_reductions,
+                             max_iter, safety, grid_steps, box_floor, threshold_rel, gap_rel,
+                             left, left_forces, left_values, left_steps, UNDECIDED)
+        for j in range(rows.shape[0]):
+            k = rows[j]
+            codes[k], values[k], steps[k] = left[j], left_values[j], left_steps[j]
+            forces[k, :] = left_forces[j]
     return codes, forces, values, steps
