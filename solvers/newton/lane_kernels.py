@@ -242,21 +242,36 @@ def two_hard(positions, normals, mu, fmin, fmax, weights, reference_point, wrenc
                 steps[b0 + l] = BISECTIONS
 
 
-@njit
+@njit(inline=True)
 def _setup(positions, normals, mu, fmin, fmax, weights, reference_point, wrench, k, X, l,
            kappa_rel):
     """Lane l's data (the rows of :data:`ROWS`) from grasp k of the struct of arrays (the
     fields of :func:`solve_two_hard`, read in place: no record is packed); returns
-    whether the lane can be decided here (w clearly in range(G), distinct contacts)."""
-    rx, ry, rz = reference_point[k, 0], reference_point[k, 1], reference_point[k, 2]
-    fx, fy, fz = wrench[k, 0], wrench[k, 1], wrench[k, 2]
-    tx, ty, tz = wrench[k, 3], wrench[k, 4], wrench[k, 5]
-    dx = positions[k, 0, 0] - positions[k, 1, 0]
-    dy = positions[k, 0, 1] - positions[k, 1, 1]
-    dz = positions[k, 0, 2] - positions[k, 1, 2]
-    qx = positions[k, 1, 0] - rx
-    qy = positions[k, 1, 1] - ry
-    qz = positions[k, 1, 2] - rz
+    whether the lane can be decided here (:func:`setup_geometry`)."""
+    for i in range(2):
+        for c in range(3):
+            X[(NRM + 3 * i + c) * BLOCK + l] = normals[k, i, c]
+            X[(W + 3 * i + c) * BLOCK + l] = weights[k, i, c]
+        X[(ALPHA + i) * BLOCK + l] = _alpha(mu[k, i])
+        X[(FMIN_ + i) * BLOCK + l] = fmin[k, i]
+        X[(FMAX_ + i) * BLOCK + l] = fmax[k, i]
+    return setup_geometry(X, l, kappa_rel, positions[k, 0, 0], positions[k, 0, 1],
+                          positions[k, 0, 2], positions[k, 1, 0], positions[k, 1, 1],
+                          positions[k, 1, 2], reference_point[k, 0], reference_point[k, 1],
+                          reference_point[k, 2], wrench[k, 0], wrench[k, 1], wrench[k, 2],
+                          wrench[k, 3], wrench[k, 4], wrench[k, 5])
+
+
+@njit(inline=True)
+def setup_geometry(X, l, kappa_rel, c1x, c1y, c1z, c2x, c2y, c2z, rx, ry, rz, fx, fy, fz,
+                   tx, ty, tz):
+    """Lane l's rows A, E, KAPPA and HALF of the lane data X from the contact points c₁, c₂
+    [m], the reference point r [m] and the wrench (f [N], τ [N·m]); the rows FMIN_ and
+    FMAX_ must be set. Returns whether the lane can be decided here (w clearly in
+    range(G), distinct contacts). Every reader of a grasp (the struct of arrays here, a
+    record in :mod:`.twocontact_kernels`) ends in this one function."""
+    dx, dy, dz = c1x - c2x, c1y - c2y, c1z - c2z
+    qx, qy, qz = c2x - rx, c2y - ry, c2z - rz
     # d × p₁ = b = q × f − τ (q = c₂ − r), p₁ = b × d / ‖d‖² + y e
     bx = qy * fz - qz * fy - tx
     by = qz * fx - qx * fz - ty
@@ -272,13 +287,6 @@ def _setup(positions, normals, mu, fmin, fmax, weights, reference_point, wrench,
     X[(A + 4) * BLOCK + l] = -fy - X[(A + 1) * BLOCK + l]
     X[(A + 5) * BLOCK + l] = -fz - X[(A + 2) * BLOCK + l]
     X[E * BLOCK + l], X[(E + 1) * BLOCK + l], X[(E + 2) * BLOCK + l] = dx / L, dy / L, dz / L
-    for i in range(2):
-        for c in range(3):
-            X[(NRM + 3 * i + c) * BLOCK + l] = normals[k, i, c]
-            X[(W + 3 * i + c) * BLOCK + l] = weights[k, i, c]
-        X[(ALPHA + i) * BLOCK + l] = _alpha(mu[k, i])
-        X[(FMIN_ + i) * BLOCK + l] = fmin[k, i]
-        X[(FMAX_ + i) * BLOCK + l] = fmax[k, i]
     X[KAPPA * BLOCK + l] = kappa_rel * min(X[FMIN_ * BLOCK + l], X[(FMIN_ + 1) * BLOCK + l])
     a1 = np.sqrt(X[A * BLOCK + l] ** 2 + X[(A + 1) * BLOCK + l] ** 2
                  + X[(A + 2) * BLOCK + l] ** 2)

@@ -45,22 +45,32 @@ import numpy as np
 
 from gfobench.problems import equilibrium
 from gfobench.problems._jit import njit
+from gfobench.problems.contacts import friction_alpha_kernel as friction_alpha
+from gfobench.problems.grasp import record_layout
 
 from . import kernels
 from .lane_kernels import (
+    ALPHA,
     BLOCK,
+    FMAX_,
+    FMIN_,
     HALF,
     KAPPA,
-    POSITIONS,
-    REFERENCE,
+    NRM,
     ROWS,
-    WRENCH,
     A,
     E,
+    W,
     _cost,
     _max_sigma,
-    _setup,
+    setup_geometry,
 )
+
+#: the record's columns of a grasp with two contacts
+_START = {name: start for name, start, _ in record_layout(2)}
+POSITIONS, NORMALS, MU, FMIN, FMAX, WEIGHTS, REFERENCE, WRENCH = (
+    _START[k] for k in ("positions", "normals", "mu", "fmin", "fmax", "weights",
+                        "reference_point", "external_wrench"))
 
 #: contacts closer than this, relative to the grasp's length, take the general path
 COINCIDENT = 1e-6
@@ -167,6 +177,26 @@ def minimize_y(y, X, eps, max_iter):
     return False, y, V, max_iter
 
 
+@njit(inline=True)
+def setup_from_record(record, X, kappa_rel):
+    """Lane 0 of the lane kernel's data X (ROWS · BLOCK,) from a grasp's record (35 floats):
+    the fields copied as :func:`gfobench.solvers.newton.lane_kernels._setup` copies them
+    from a struct of arrays, then its :func:`~gfobench.solvers.newton.lane_kernels.setup_geometry`
+    (scalars read in place: no array views, ≈ 0.5 µs less per solve than a batch of one)."""
+    for q in range(6):
+        X[(NRM + q) * BLOCK] = record[NORMALS + q]
+        X[(W + q) * BLOCK] = record[WEIGHTS + q]
+    for i in range(2):
+        X[(ALPHA + i) * BLOCK] = friction_alpha(record[MU + i])
+        X[(FMIN_ + i) * BLOCK] = record[FMIN + i]
+        X[(FMAX_ + i) * BLOCK] = record[FMAX + i]
+    p, r, w = POSITIONS, REFERENCE, WRENCH
+    return setup_geometry(X, 0, kappa_rel, record[p], record[p + 1], record[p + 2],
+                          record[p + 3], record[p + 4], record[p + 5], record[r],
+                          record[r + 1], record[r + 2], record[w], record[w + 1],
+                          record[w + 2], record[w + 3], record[w + 4], record[w + 5])
+
+
 @njit
 def two_hard_solve(record, models, kappa_rel, eps, max_iter, warm):
     """:func:`gfobench.solvers.newton.kernels.barrier_solve` for a grasp of two hard
@@ -179,7 +209,7 @@ def two_hard_solve(record, models, kappa_rel, eps, max_iter, warm):
     if not ok or warm.shape[0] != 0:
         return kernels.barrier_solve(record, models, kappa_rel, eps, max_iter, warm)
     X = np.empty(ROWS * BLOCK)
-    _setup(record, X, 0, kappa_rel)
+    setup_from_record(record, X, kappa_rel)
     kappa = X[KAPPA * BLOCK]
     t = np.empty(6)
     u = np.zeros(6)
