@@ -17,7 +17,7 @@ every block: it is eliminated as a border of the Schur system (one extra row and
 import numpy as np
 
 from gfobench.problems._jit import njit
-from gfobench.problems.contacts import COMPONENTS, HARD
+from gfobench.problems.contacts import COMPONENTS, HARD, SOFT
 
 from .layout_kernels import (
     GEO_MODELS,
@@ -43,6 +43,9 @@ PIVOT_FLOOR = 1e-15
 #: than CONSISTENCY relative
 REFINEMENTS = 2
 CONSISTENCY = 1e-8
+#: the rank of G when the contacts can resist any wrench (r = 6, the Schur complement's
+#: largest size), with which the step runs unrolled
+FULL_RANK = 6
 
 # -- the structured Newton step ---------------------------------------------------------
 @njit(inline=True)
@@ -106,7 +109,7 @@ def _block_forward_columns(Hb, i, d, Y, r):
             Y[a, k] = v * inv
 
 
-@njit
+@njit(inline=True)
 def _schur_cholesky(S, r):
     """In-place lower Cholesky factor of the r×r Schur complement, pivot floor as for the
     blocks; False when it is not finite."""
@@ -133,7 +136,7 @@ def _schur_cholesky(S, r):
     return True
 
 
-@njit
+@njit(inline=True)
 def _schur_solve(S, r, x):
     """x ← S⁻¹ x with S's factor."""
     for a in range(r):
@@ -149,59 +152,74 @@ def _schur_solve(S, r, x):
 
 
 @njit(inline=True)
-def _block_schur(Hb, i, d, o, GrT, b, Sr, grb, Y, yb):
-    """Contact i's share of the Schur system: its block factored in place
-    (:func:`_block_cholesky`), Y = L_i⁻¹ Gr_iᵀ and yb = L_i⁻¹ b_i (Gr_i, b_i its d rows),
-    Yᵀ Y added to the lower triangle of Sr and Yᵀ yb to grb. Returns (ok, ‖yb‖²)."""
-    r = GrT.shape[1]
-    ok = _block_cholesky(Hb, i, d)
+def _block_schur(Hb, i, d, o, GrT, r, bordered, b, Sr, grb, Y, yb):
+    """Contact i's share of the Schur system, its block's factor L_i in Hb[i]
+    (:func:`_block_cholesky`): Y = L_i⁻¹ Gr_iᵀ (Gr_i its d rows, r = GrT.shape[1]) and
+    Yᵀ Y added to the lower triangle of Sr; when ``bordered``, also yb = L_i⁻¹ b_i and
+    Yᵀ yb added to grb. Returns ‖yb‖² (0 without a border)."""
     for a in range(d):
         for k in range(r):
             Y[a, k] = GrT[o + a, k]
-        yb[a] = b[o + a]
     _block_forward_columns(Hb, i, d, Y, r)
-    _block_forward(Hb, i, d, yb, 0)
-    bb = 0.0
     for k in range(r):
-        v = 0.0
-        for a in range(d):
-            v += Y[a, k] * yb[a]
-        grb[k] += v
         for k2 in range(k + 1):
             w = 0.0
             for a in range(d):
                 w += Y[a, k] * Y[a, k2]
             Sr[k, k2] += w
-    for a in range(d):
-        bb += yb[a] * yb[a]
-    return ok, bb
+    bb = 0.0
+    if bordered:
+        for a in range(d):
+            yb[a] = b[o + a]
+        _block_forward(Hb, i, d, yb, 0)
+        for k in range(r):
+            v = 0.0
+            for a in range(d):
+                v += Y[a, k] * yb[a]
+            grb[k] += v
+        for a in range(d):
+            bb += yb[a] * yb[a]
+    return bb
 
 
-@njit
-def _kkt_factor(Hb, GrT, models, offsets, b, hss, Sr, grb, z2, Y, yb):
+@njit(inline=True)
+def _kkt_factor(Hb, GrT, r, bordered, models, offsets, b, hss, Sr, grb, z2, Y, yb):
     """Factor the step's system: every block H_i = L_i L_iᵀ (in place in Hb), the Schur
     complement S = Gr H⁻¹ Grᵀ = L_S L_Sᵀ (in Sr), Gr H⁻¹ b (grb) and S⁻¹ Gr H⁻¹ b (z2).
 
     Returns (ok, coef): coef = h_ss − bᵀH⁻¹b + (Gr H⁻¹ b)ᵀ S⁻¹ (Gr H⁻¹ b), the border's
-    Schur complement; ok False when a factor fails. (Without a border, b = 0 and h_ss = 1:
-    the same arithmetic, and no branch — branches around array code defeat numba's
-    reference-count pruning.)"""
-    m, r = GrT.shape
+    Schur complement; ok False when a factor fails. Without a border (``bordered`` False:
+    b = 0) the border's terms are skipped; they would be exact zeros, so the factors are
+    the same to the bit.
+
+    The blocks are factored in one pass and their shares of S added in a second: a
+    factor is a chain of square roots and divisions, and a pass of only those chains lets
+    the processor overlap the chains of consecutive contacts."""
+    n = models.shape[0]
+    ok = True
+    for i in range(n):
+        # hard and soft blocks with their literal sizes, which the compiler unrolls
+        if models[i] == HARD:
+            ok = _block_cholesky(Hb, i, 3) and ok
+        elif models[i] == SOFT:
+            ok = _block_cholesky(Hb, i, 4) and ok
+        else:
+            ok = _block_cholesky(Hb, i, 1) and ok
     for a in range(r):
         grb[a] = 0.0
         for k in range(r):
             Sr[a, k] = 0.0
     bb = 0.0
-    ok = True
-    for i in range(models.shape[0]):
-        # a hard contact's block with its literal size, which the compiler unrolls
+    for i in range(n):
         if models[i] == HARD:
-            block_ok, block_bb = _block_schur(Hb, i, 3, offsets[i], GrT, b, Sr, grb, Y, yb)
+            bb += _block_schur(Hb, i, 3, offsets[i], GrT, r, bordered, b, Sr, grb, Y,
+                               yb)
+        elif models[i] == SOFT:
+            bb += _block_schur(Hb, i, 4, offsets[i], GrT, r, bordered, b, Sr, grb, Y,
+                               yb)
         else:
-            block_ok, block_bb = _block_schur(Hb, i, COMPONENTS[models[i]], offsets[i], GrT,
-                                              b, Sr, grb, Y, yb)
-        ok = block_ok and ok
-        bb += block_bb
+            bb += _block_schur(Hb, i, 1, offsets[i], GrT, r, bordered, b, Sr, grb, Y,
+                               yb)
     ok = _schur_cholesky(Sr, r) and ok
     for k in range(r):
         z2[k] = grb[k]
@@ -214,19 +232,24 @@ def _kkt_factor(Hb, GrT, models, offsets, b, hss, Sr, grb, z2, Y, yb):
 
 @njit(inline=True)
 def _blocks_solve(Hb, models, offsets, x):
-    """x ← H⁻¹ x block by block (Hb holding the factors; hard blocks with literal sizes)."""
+    """x ← H⁻¹ x block by block (Hb holding the factors; every block with its literal
+    size)."""
     for i in range(models.shape[0]):
         if models[i] == HARD:
             _block_solve(Hb, i, 3, x, offsets[i])
+        elif models[i] == SOFT:
+            _block_solve(Hb, i, 4, x, offsets[i])
         else:
-            _block_solve(Hb, i, COMPONENTS[models[i]], x, offsets[i])
+            _block_solve(Hb, i, 1, x, offsets[i])
 
 
-@njit
-def _kkt_solve(g, c, gs, Hb, GrT, models, offsets, b, coef, Sr, grb, z2, d_out, nu):
+@njit(inline=True)
+def _kkt_solve(g, c, gs, Hb, GrT, r, bordered, models, offsets, b, coef, Sr, grb, z2, d_out,
+               nu):
     """Solve the factored system for the right-hand side (−g, −g_s, −c): Δt into d_out,
-    ν into nu; returns Δs."""
-    m, r = GrT.shape
+    ν into nu; returns Δs (r = GrT.shape[1]; 0 without a border, whose terms are then
+    skipped)."""
+    m = GrT.shape[0]
     # h = H⁻¹ g (in d_out), then ν = S⁻¹(c − Gr h) and bᵀh
     for a in range(m):
         d_out[a] = g[a]
@@ -236,19 +259,22 @@ def _kkt_solve(g, c, gs, Hb, GrT, models, offsets, b, coef, Sr, grb, z2, d_out, 
         nu[k] = c[k]
     for a in range(m):
         h = d_out[a]
-        bh += b[a] * h
+        if bordered:
+            bh += b[a] * h
         for k in range(r):
             nu[k] -= GrT[a, k] * h
     _schur_solve(Sr, r, nu)
-    rhs = -gs + bh
-    for k in range(r):
-        rhs += grb[k] * nu[k]
-    ds = rhs / coef
-    for k in range(r):
-        nu[k] -= z2[k] * ds
+    ds = 0.0
+    if bordered:
+        rhs = -gs + bh
+        for k in range(r):
+            rhs += grb[k] * nu[k]
+        ds = rhs / coef
+        for k in range(r):
+            nu[k] -= z2[k] * ds
     # Δt = −H⁻¹ (g + b Δs + Grᵀ ν)
     for a in range(m):
-        v = g[a] + b[a] * ds
+        v = g[a] + b[a] * ds if bordered else g[a]
         for k in range(r):
             v += GrT[a, k] * nu[k]
         d_out[a] = -v
@@ -271,15 +297,17 @@ def _block_times(Hb, i, d, x, o, out):
         out[o + a] = v
 
 
-@njit
+@njit(inline=True)
 def _hessian_times(Hb, models, offsets, x, out):
-    """out ← H x with H = L Lᵀ block by block (Hb holding the factors; hard blocks with
-    literal sizes)."""
+    """out ← H x with H = L Lᵀ block by block (Hb holding the factors; every block with
+    its literal size)."""
     for i in range(models.shape[0]):
         if models[i] == HARD:
             _block_times(Hb, i, 3, x, offsets[i], out)
+        elif models[i] == SOFT:
+            _block_times(Hb, i, 4, x, offsets[i], out)
         else:
-            _block_times(Hb, i, COMPONENTS[models[i]], x, offsets[i], out)
+            _block_times(Hb, i, 1, x, offsets[i], out)
 
 
 @njit
@@ -294,20 +322,40 @@ def kkt_step(g, c, Hb, GrT, geo, work, b, gs, hss):
     curvatures 3/κ⁴ beside O(1)), so while the step's slope −gᵀΔt and its quadratic form
     ΔtᵀHΔt (equal in exact arithmetic) disagree, the solution is refined against the
     residual of the full system (same factors, at most REFINEMENTS times), and Δt is
-    finally projected exactly onto {Gr Δt = −c}.
+    finally projected exactly onto {Gr Δt = −c}. At full rank (r = 6, every grasp that
+    can hold an arbitrary load) the body runs with the literal r = 6, which the compiler
+    unrolls in every product with Gr (:func:`_kkt_step`); without a border (g_s = 0, b = 0:
+    Newton on V) the border's terms, exact zeros, are skipped. Both give the general
+    body's results to the bit.
 
     Returns
     -------
     (ok, λ², Δs): ok False when a factor fails; λ² = −(gᵀΔt + g_s Δs), the squared Newton
     decrement when c = 0 (the step's directional derivative, which the line search uses).
     """
+    bordered = gs != 0.0
+    for a in range(b.shape[0]):
+        if b[a] != 0.0:
+            bordered = True
+            break
+    if GrT.shape[1] == FULL_RANK and not bordered:
+        return _kkt_step(g, c, Hb, GrT, FULL_RANK, False, geo, work, b, gs, hss)
+    return _kkt_step(g, c, Hb, GrT, GrT.shape[1], True, geo, work, b, gs, hss)
+
+
+@njit(inline=True)
+def _kkt_step(g, c, Hb, GrT, r, bordered, geo, work, b, gs, hss):
+    """:func:`kkt_step`'s body for r = GrT.shape[1], with the border's terms or without
+    (``bordered``; b = 0 and g_s = 0 when False). It is inlined, so a literal r and
+    ``bordered`` reach the compiler as constants."""
     models, offsets = geo[GEO_MODELS], geo[GEO_OFFSETS]
     d_out, Sr, grb, nu = work[W_STEP], work[W_SCHUR], work[W_RHS], work[W_NU]
     z2, Y, yb = work[W_BLOCK], work[W_Y], work[W_YB]
     res_t, delta, res_c, dnu = work[W_RES_T], work[W_DELTA], work[W_RES_C], work[W_DNU]
-    m, r = GrT.shape
-    ok, coef = _kkt_factor(Hb, GrT, models, offsets, b, hss, Sr, grb, z2, Y, yb)
-    ds = _kkt_solve(g, c, gs, Hb, GrT, models, offsets, b, coef, Sr, grb, z2, d_out, nu)
+    m = GrT.shape[0]
+    ok, coef = _kkt_factor(Hb, GrT, r, bordered, models, offsets, b, hss, Sr, grb, z2, Y, yb)
+    ds = _kkt_solve(g, c, gs, Hb, GrT, r, bordered, models, offsets, b, coef, Sr, grb, z2,
+                    d_out, nu)
     for it in range(REFINEMENTS + 1):
         # the step's two decrement estimates, −(gᵀΔt + g_s Δs) and its quadratic form: they
         # agree in exact arithmetic; refine only when they do not (ill-conditioning)
@@ -316,14 +364,15 @@ def kkt_step(g, c, Hb, GrT, geo, work, b, gs, hss):
         form = hss * ds * ds
         for a in range(m):
             slope -= g[a] * d_out[a]
-            form += d_out[a] * (delta[a] + 2.0 * b[a] * ds)
+            form += d_out[a] * (delta[a] + 2.0 * b[a] * ds if bordered else delta[a])
         if it == REFINEMENTS or abs(slope - form) <= CONSISTENCY * (abs(slope) + abs(form)):
             break
         # the residual of [H Grᵀ b; Gr 0 0; bᵀ 0 h_ss] [Δt; ν; Δs] + [g; c; g_s]
         res_s = gs + hss * ds
         for a in range(m):
-            v = g[a] + delta[a] + b[a] * ds
-            res_s += b[a] * d_out[a]
+            v = g[a] + delta[a] + b[a] * ds if bordered else g[a] + delta[a]
+            if bordered:
+                res_s += b[a] * d_out[a]
             for k in range(r):
                 v += GrT[a, k] * nu[k]
             res_t[a] = v
@@ -332,8 +381,8 @@ def kkt_step(g, c, Hb, GrT, geo, work, b, gs, hss):
             for a in range(m):
                 v += GrT[a, k] * d_out[a]
             res_c[k] = v
-        dds = _kkt_solve(res_t, res_c, res_s, Hb, GrT, models, offsets, b, coef, Sr, grb, z2,
-                         delta, dnu)
+        dds = _kkt_solve(res_t, res_c, res_s, Hb, GrT, r, bordered, models, offsets, b, coef,
+                         Sr, grb, z2, delta, dnu)
         for a in range(m):
             d_out[a] += delta[a]
         for k in range(r):
