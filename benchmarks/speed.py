@@ -19,6 +19,11 @@ Run ``python -m gfobench.benchmarks.speed [--repeats R] [--batch N] [--batch-rep
   (the load-ratio member ``<sphere>-lr0.5``; the first seed whose base is strictly
   feasible at rest). The time per Newton step is the (consecutive) solve time over its
   iterations; its log-log slope in n is fitted from 16 to 256.
+* The step kernel itself: the Schur Newton step (``kernels.kkt_step``, the step of every
+  grasp with len(t) > 12) alone, per n = 4 … 256 on the same sphere members, at their
+  start point: one compiled call of ``kernels.repeated_steps`` (the step repeated, the
+  Hessian blocks copied back before each), its time over the steps (CPU time of the
+  calling thread, median of ``--repeats`` calls); its log-log slope from 16 to 256.
 * Infeasible members: the load-ratio members ``<sphere>-lr1.01`` (just past the largest
   load) and ``<sphere>-lr2`` of the same sphere bases, n = 16 … 256: the median wall time
   of ``barrier:newton``'s whole solve on fresh Grasps (its verdict comes from Proposition
@@ -49,7 +54,9 @@ import numpy as np
 
 from gfobench.problems import Grasp, instances
 from gfobench.problems.check import check
+from gfobench.problems.cost import KAPPA_REL
 from gfobench.solvers import available, get
+from gfobench.solvers.newton import kernels
 from gfobench.solvers.newton.batch import FIELDS, solve_arrays, solve_batch
 from gfobench.solvers.newton.tracking import Tracker, track
 
@@ -226,11 +233,38 @@ def infeasible_slopes(rows: list[dict]) -> dict:
     return out
 
 
-def step_slope(rows: list[dict]) -> float:
-    """Least-squares slope of log(time per Newton step) against log n, n = 16 … 256."""
+#: Schur steps per timed call of the step-kernel rows, over n (at least STEPS_MIN)
+STEPS_WORK = 20_000
+STEPS_MIN = 20
+
+
+def step_kernel_times(repeats: int) -> list[dict]:
+    """One row per sphere member n = 4 … 256: the Schur step kernel's own time [s per
+    step] at the member's start point (CPU time of one ``kernels.repeated_steps`` call
+    over its steps, the median of ``repeats`` calls)."""
+    rows = []
+    for n in SIZES[1:]:
+        grasp = instances.build(sphere_member(n))
+        geo, GrT, wr, _, _, _ = kernels.prepare(grasp.record, grasp.models)
+        t, _ = kernels.start_point(geo, GrT, wr)
+        kappa = KAPPA_REL * float(np.min(grasp.fmin))
+        count = max(STEPS_MIN, STEPS_WORK // n)
+        kernels.repeated_steps(t, kappa, geo, GrT, 1)
+        times = []
+        for _ in range(repeats):
+            start = time.thread_time()
+            kernels.repeated_steps(t, kappa, geo, GrT, count)
+            times.append((time.thread_time() - start) / count)
+        rows.append({"instance": grasp.name, "n": n, "step_s": float(np.median(times))})
+    return rows
+
+
+def step_slope(rows: list[dict], key: str = "per_step_s") -> float:
+    """Least-squares slope of log(rows' ``key``, a time per Newton step) against log n,
+    n = 16 … 256."""
     chosen = [r for r in rows if r["instance"].startswith("sphere") and 16 <= r["n"] <= 256]
     x = np.log([r["n"] for r in chosen])
-    y = np.log([r["per_step_s"] for r in chosen])
+    y = np.log([r[key] for r in chosen])
     return float(np.polyfit(x, y, 1)[0])
 
 
@@ -402,6 +436,13 @@ def single_lines(figures: dict) -> list[str]:
     return lines
 
 
+def step_lines(figures: dict) -> list[str]:
+    """The step kernel's rows: µs per step per n, and its slope."""
+    cells = ", ".join(f"n = {r['n']} {r['step_s'] * 1e6:.2f}" for r in figures["step"])
+    return [f"Schur step kernel alone [µs per step]: {cells}; log-log slope "
+            f"{figures['step_kernel_slope']:.2f} (n = 16 … 256)"]
+
+
 def infeasible_lines(figures: dict) -> list[str]:
     """The infeasible members' table and the slopes."""
     lines = ["infeasible members [ms]         n  newton  direct  phase1  newton/direct"
@@ -456,6 +497,11 @@ def measure_single(args) -> dict:
     return {"single": rows, "step_slope": step_slope(rows)}
 
 
+def measure_step(args) -> dict:
+    rows = step_kernel_times(args.repeats)
+    return {"step": rows, "step_kernel_slope": step_slope(rows, "step_s")}
+
+
 def measure_infeasible(args) -> dict:
     rows = infeasible_solves(args.infeasible_repeats)
     return {"infeasible": rows, "infeasible_slopes": infeasible_slopes(rows)}
@@ -476,6 +522,7 @@ def measure_batch_mix(args) -> dict:
 #: the sections of a run, in order: (name, measure(args) → figures for the JSON, the
 #: report's lines(all figures)); a new row of the script is one more entry
 SECTIONS = (("single", measure_single, single_lines),
+            ("step", measure_step, step_lines),
             ("infeasible", measure_infeasible, infeasible_lines),
             ("tracking", measure_tracking, tracking_lines),
             ("batch", measure_batch, batch_lines),

@@ -442,6 +442,8 @@ def test_the_speed_script_runs_and_reports_every_figure(tmp_path):
                and row["ratio_built"] > 0 and row["ratio_evicted"] > 0
                for row in figures["single"])
     assert figures["tracking"]["tracker"] > 0 and figures["tracking"]["osqp"] > 0
+    assert [row["n"] for row in figures["step"]] == [4, 8, 16, 32, 64, 128, 256]
+    assert all(row["step_s"] > 0 for row in figures["step"])
     assert {row["n"] for row in figures["infeasible"]} == {16, 32, 64, 128, 256}
     assert all(row["verdicts"]["barrier:newton"] == ["infeasible"]
                for row in figures["infeasible"])

@@ -411,6 +411,25 @@ def minimize_from(t, kappa, eps, max_iter, geo, GrT, wr):
 
 
 @njit
+def repeated_steps(t, kappa, geo, GrT, count):
+    """The Schur Newton step :func:`kkt_step` on V_κ at t, ``count`` times from the same
+    factors' input (the Hessian blocks copied back before each step, since the step
+    factors them in place): the step kernel's own time for the speed script. Returns the
+    last λ²."""
+    n = geo[GEO_MODELS].shape[0]
+    m = t.shape[0]
+    scr = make_scratch()
+    work = make_work(n, m)
+    zero, nob, Hb = work[W_ZERO], work[W_BORDER], work[W_HESS]
+    barrier_derivatives(t, kappa, geo, scr, work[W_GRAD], work[W_HESS_TRIAL])
+    lam2 = 0.0
+    for _ in range(count):
+        Hb[:] = work[W_HESS_TRIAL]
+        _, lam2, _ = kkt_step(work[W_GRAD], zero, Hb, GrT, geo, work, nob, 0.0, 1.0)
+    return lam2
+
+
+@njit
 def kappa_sensitivity(t, kappa, geo, GrT):
     """dt̂/dκ at the minimizer t of V_κ: the implicit-function derivative
     −[H Grᵀ; Gr 0]⁻¹ [∂²V/∂t∂κ; 0] (in ker G). Returns (ok, dt/dκ (m,))."""
