@@ -23,7 +23,7 @@ from gfobench.problems.check import check
 from gfobench.problems.cost import phi_at
 from gfobench.problems.grasp import RECORD_FIELDS
 from gfobench.solvers import get
-from gfobench.solvers.newton import kernels
+from gfobench.solvers.newton import kernels, layout_kernels, step_kernels
 from gfobench.solvers.newton.solver import cost_in_y
 
 SOLVERS = ("barrier:newton", "barrier:newton-phase1")
@@ -413,6 +413,34 @@ def test_the_null_space_step_is_the_schur_step(grasp, kappa_rel):
         assert np.allclose(step, work[kernels.W_STEP], rtol=0,
                            atol=1e-8 * np.abs(work[kernels.W_STEP]).max())
         assert lam2 == pytest.approx(lam2_schur, rel=1e-8, abs=1e-300)
+
+
+@settings(max_examples=60)
+@given(grasp=model_helpers.grasps(max_contacts=6), kappa_rel=st.sampled_from([1e-2, 1.0]),
+       c_scale=st.sampled_from([0.0, 1e-3]))
+def test_the_unrolled_schur_step_is_the_general_one(grasp, kappa_rel, c_scale):
+    """kkt_step without a border at full rank runs its body with the literal r = 6 and the
+    border's (zero) terms skipped: the same ok, λ², Δt and ν to the bit as the general body
+    (step_kernels._kkt_step with r at run time and the border's terms), on feasible and
+    infeasible loads, with and without an equality residual c."""
+    geo, GrT, wr, _, _, _ = kernels.prepare(grasp.record, grasp.models)
+    m, r = GrT.shape
+    t, zero_force = kernels.start_point(geo, GrT, wr)
+    assume(zero_force < 0)
+    event(f"r = {r}")
+    work = kernels.make_work(grasp.n_contacts, m)
+    general = kernels.make_work(grasp.n_contacts, m)
+    g, Hb = work[kernels.W_GRAD], work[kernels.W_HESS]
+    kernels.barrier_derivatives(t, kappa_rel * grasp.fmin.min(), geo, kernels.make_scratch(),
+                                g, Hb)
+    c = c_scale * np.arange(1.0, r + 1.0)
+    expected = step_kernels._kkt_step(g, c, Hb.copy(), GrT, r, True, geo, general,
+                                      np.zeros(m), 0.0, 1.0)
+    got = kernels.kkt_step(g, c, Hb.copy(), GrT, geo, work, np.zeros(m), 0.0, 1.0)
+    assert got[0] == expected[0]
+    assert np.array_equal(got[1:], expected[1:], equal_nan=True)
+    for slot in (layout_kernels.W_STEP, layout_kernels.W_NU):
+        assert np.array_equal(work[slot], general[slot], equal_nan=True)
 
 
 def test_large_grasps_keep_the_schur_step():
