@@ -421,11 +421,10 @@ def test_the_null_space_step_is_the_schur_step(grasp, kappa_rel):
 @settings(max_examples=60)
 @given(grasp=model_helpers.grasps(max_contacts=6), kappa_rel=st.sampled_from([1e-2, 1.0]),
        c_scale=st.sampled_from([0.0, 1e-3]))
-def test_the_unrolled_schur_step_is_the_general_one(grasp, kappa_rel, c_scale):
-    """kkt_step without a border at full rank runs its body with the literal r = 6 and the
-    border's (zero) terms skipped: the same ok, λ², Δt and ν to the bit as the general body
-    (step_kernels._kkt_step with r at run time and the border's terms), on feasible and
-    infeasible loads, with and without an equality residual c."""
+def test_the_borderless_schur_step_is_the_bordered_one(grasp, kappa_rel, c_scale):
+    """kkt_step without a border skips the border's (zero) terms: the same ok, λ², Δt and ν
+    to the bit as the body with them (step_kernels._kkt_step with ``bordered``), on
+    feasible and infeasible loads, with and without an equality residual c."""
     geo, GrT, wr, _, _, _ = kernels.prepare(grasp.record, grasp.models)
     m, r = GrT.shape
     t, zero_force = kernels.start_point(geo, GrT, wr)

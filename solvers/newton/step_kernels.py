@@ -43,9 +43,6 @@ PIVOT_FLOOR = 1e-15
 #: than CONSISTENCY relative
 REFINEMENTS = 2
 CONSISTENCY = 1e-8
-#: the rank of G when the contacts can resist any wrench (r = 6, the Schur complement's
-#: largest size), with which the step runs unrolled
-FULL_RANK = 6
 
 # -- the structured Newton step ---------------------------------------------------------
 @njit(inline=True)
@@ -322,11 +319,10 @@ def kkt_step(g, c, Hb, GrT, geo, work, b, gs, hss):
     curvatures 3/κ⁴ beside O(1)), so while the step's slope −gᵀΔt and its quadratic form
     ΔtᵀHΔt (equal in exact arithmetic) disagree, the solution is refined against the
     residual of the full system (same factors, at most REFINEMENTS times), and Δt is
-    finally projected exactly onto {Gr Δt = −c}. At full rank (r = 6, every grasp that
-    can hold an arbitrary load) the body runs with the literal r = 6, which the compiler
-    unrolls in every product with Gr (:func:`_kkt_step`); without a border (g_s = 0, b = 0:
-    Newton on V) the border's terms, exact zeros, are skipped. Both give the general
-    body's results to the bit.
+    finally projected exactly onto {Gr Δt = −c}. Without a border (g_s = 0, b = 0: Newton
+    on V) the border's terms, exact zeros, are skipped (a run-time test): the general
+    body's results to the bit. (A literal r = 6 in the body, unrolled by the compiler,
+    was 1.37–1.54× faster per step but doubled the kernels' cold compile: docs/newton.md.)
 
     Returns
     -------
@@ -338,16 +334,13 @@ def kkt_step(g, c, Hb, GrT, geo, work, b, gs, hss):
         if b[a] != 0.0:
             bordered = True
             break
-    if GrT.shape[1] == FULL_RANK and not bordered:
-        return _kkt_step(g, c, Hb, GrT, FULL_RANK, False, geo, work, b, gs, hss)
-    return _kkt_step(g, c, Hb, GrT, GrT.shape[1], True, geo, work, b, gs, hss)
+    return _kkt_step(g, c, Hb, GrT, GrT.shape[1], bordered, geo, work, b, gs, hss)
 
 
 @njit(inline=True)
 def _kkt_step(g, c, Hb, GrT, r, bordered, geo, work, b, gs, hss):
     """:func:`kkt_step`'s body for r = GrT.shape[1], with the border's terms or without
-    (``bordered``; b = 0 and g_s = 0 when False). It is inlined, so a literal r and
-    ``bordered`` reach the compiler as constants."""
+    (``bordered``; b = 0 and g_s = 0 when False)."""
     models, offsets = geo[GEO_MODELS], geo[GEO_OFFSETS]
     d_out, Sr, grb, nu = work[W_STEP], work[W_SCHUR], work[W_RHS], work[W_NU]
     z2, Y, yb = work[W_BLOCK], work[W_Y], work[W_YB]
