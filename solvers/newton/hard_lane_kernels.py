@@ -34,16 +34,10 @@ compiled loop (:func:`.batch_kernels.finish`), so every status is the single sol
 import numpy as np
 
 from gfobench.problems._jit import njit
-from gfobench.problems.contacts import friction_alpha_kernel as friction_alpha
-from gfobench.problems.cost import phi_at
 from gfobench.problems.sigma import hard_rows
 
 from . import batch_kernels, kernels
-from .lane_kernels import UNDECIDED
-
-#: φ_κ and α of Coulomb's cone inlined at numba's IR level (no call in the lane loops)
-_phi = njit(getattr(phi_at, "py_func", phi_at), inline=True)
-_alpha = njit(getattr(friction_alpha, "py_func", friction_alpha), inline=True)
+from .lane_kernels import UNDECIDED, alpha_inline, phi_inline
 
 #: lanes per block
 BLOCK = 32
@@ -103,9 +97,9 @@ def _value(p0, p1, p2, n0, n1, n2, alpha, fmin, fmax, w0, w1, w2, K):
     which then does not vectorize."""
     r = np.sqrt(p0 * p0 + p1 * p1 + p2 * p2)
     s0, s1, s2 = hard_rows(r, p0 * n0 + p1 * n1 + p2 * n2, alpha, fmin, fmax)
-    f0, _, _ = _phi(s0, K)
-    f1, _, _ = _phi(s1, K)
-    f2, _, _ = _phi(s2, K)
+    f0, _, _ = phi_inline(s0, K)
+    f1, _, _ = phi_inline(s1, K)
+    f2, _, _ = phi_inline(s2, K)
     top = s0 if s0 > s1 else s1
     return w0 * f0 + w1 * f1 + w2 * f2, (top if top > s2 else s2)
 
@@ -123,9 +117,9 @@ def _block(T, NR, WT, AL, F0, F1, K, i, l):
     u0, u1, u2 = p0 / r, p1 / r, p2 / r
     s0, s1, s2 = hard_rows(r, p0 * n0 + p1 * n1 + p2 * n2, alpha, F0[i * BLOCK + l],
                            F1[i * BLOCK + l])
-    f0, a0, h0 = _phi(s0, K[l])
-    f1, a1, h1 = _phi(s1, K[l])
-    f2, a2, h2 = _phi(s2, K[l])
+    f0, a0, h0 = phi_inline(s0, K[l])
+    f1, a1, h1 = phi_inline(s1, K[l])
+    f2, a2, h2 = phi_inline(s2, K[l])
     a0, a1, a2 = w0 * a0, w1 * a1, w2 * a2
     h0, h1, h2 = w0 * h0, w1 * h1, w2 * h2
     # ∂σ/∂p: u, −n, α u − n;  ∂²σ/∂p²: (I − u uᵀ)/r, 0, α (I − u uᵀ)/r
@@ -401,7 +395,7 @@ def _setup(records, b0, size, n, kappa_rel, C, NR, WT, AL, F0, F1, WR, KB, LO, S
                 C[(3 * i + c) * BLOCK + l] = P[i, c] - ref[c]
                 NR[(3 * i + c) * BLOCK + l] = Nn[i, c]
                 WT[(3 * i + c) * BLOCK + l] = Wt[i, c]
-            AL[i * BLOCK + l] = _alpha(mu[i])
+            AL[i * BLOCK + l] = alpha_inline(mu[i])
             F0[i * BLOCK + l] = fmin[i]
             F1[i * BLOCK + l] = fmax[i]
             low = min(low, fmin[i])

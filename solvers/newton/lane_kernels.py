@@ -36,9 +36,9 @@ from . import batch_kernels, kernels
 
 #: φ_κ of :mod:`gfobench.problems.cost` (the same source) inlined at numba's IR level, so
 #: that no call is left in the lane loops (a call stops LLVM's loop vectorizer)
-_phi = njit(getattr(phi_at, "py_func", phi_at), inline=True)
+phi_inline = njit(getattr(phi_at, "py_func", phi_at), inline=True)
 #: α of Coulomb's cone, inlined likewise
-_alpha = njit(getattr(friction_alpha, "py_func", friction_alpha), inline=True)
+alpha_inline = njit(getattr(friction_alpha, "py_func", friction_alpha), inline=True)
 
 #: lanes per block
 BLOCK = 64
@@ -115,9 +115,9 @@ def _top(s0, s1, s2, d0, d1, d2, top, slope):
 @njit(inline=True)
 def _terms(s0, s1, s2, d0, d1, d2, h0, h2, w0, w1, w2, kappa):
     """Σ_j ω_j φ_κ(σ_j) of one contact with its first two derivatives in y."""
-    f0, g0, H0 = _phi(s0, kappa)
-    f1, g1, H1 = _phi(s1, kappa)
-    f2, g2, H2 = _phi(s2, kappa)
+    f0, g0, H0 = phi_inline(s0, kappa)
+    f1, g1, H1 = phi_inline(s1, kappa)
+    f2, g2, H2 = phi_inline(s2, kappa)
     V = w0 * f0 + w1 * f1 + w2 * f2
     g = w0 * g0 * d0 + w1 * g1 * d1 + w2 * g2 * d2
     H = w0 * (H0 * d0 * d0 + g0 * h0) + w1 * H1 * d1 * d1 + w2 * (H2 * d2 * d2 + g2 * h2)
@@ -252,7 +252,7 @@ def _setup(positions, normals, mu, fmin, fmax, weights, reference_point, wrench,
         for c in range(3):
             X[(NRM + 3 * i + c) * BLOCK + l] = normals[k, i, c]
             X[(W + 3 * i + c) * BLOCK + l] = weights[k, i, c]
-        X[(ALPHA + i) * BLOCK + l] = _alpha(mu[k, i])
+        X[(ALPHA + i) * BLOCK + l] = alpha_inline(mu[k, i])
         X[(FMIN_ + i) * BLOCK + l] = fmin[k, i]
         X[(FMAX_ + i) * BLOCK + l] = fmax[k, i]
     return setup_geometry(X, l, kappa_rel, positions[k, 0, 0], positions[k, 0, 1],
