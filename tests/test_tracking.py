@@ -122,15 +122,23 @@ def test_the_tracker_is_the_schur_predictor_step_by_step():
             previous = w
 
 
-def test_the_tracker_refuses_a_wrench_its_entry_cannot_read():
+def test_the_tracker_reads_any_float64_row_and_refuses_the_rest():
     from gfobench.solvers.newton.tracking import Tracker
 
-    tracker = Tracker(TWODISK_REST, TWODISK_REST.external_wrench)
-    for w in ([0.0] * 6, np.zeros(6, dtype=np.float32), np.zeros(5), np.zeros((6, 2))[:, 0]):
-        with pytest.raises(ValueError, match="C-contiguous float64"):
-            tracker.update(w)
-    unpickled = pickle.loads(pickle.dumps(TWODISK_REST.external_wrench.copy()))
-    assert np.array_equal(tracker.update(unpickled), tracker.t)
+    five = instances.build("fivefinger")
+    for grasp in (TWODISK_REST, five):  # the fixed-size state and the general one
+        w = grasp.external_wrench
+        tracker, same = Tracker(grasp, w), Tracker(grasp, w)
+        for bad in ([0.0] * 6, np.zeros(6, dtype=np.float32), np.zeros(6, dtype=np.int64),
+                    np.zeros(6, dtype=">f8"), np.zeros(5), np.zeros((6, 1)), np.float64(0.0)):
+            with pytest.raises(ValueError, match="float64 array of shape"):
+                tracker.update(bad)
+        unpickled = pickle.loads(pickle.dumps(w.copy()))
+        assert np.array_equal(tracker.update(unpickled), same.update(w.copy()))
+        load = -grasp.G @ (1.1 * tracker.t)  # in range(G), away from the first wrench
+        column = np.stack([load, w], axis=1)[:, 0]  # strided
+        assert column.strides != (8,)
+        assert np.array_equal(tracker.update(column), same.update(column.copy()))
 
 
 def test_the_flat_work_has_the_slots_of_make_work():

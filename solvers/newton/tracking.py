@@ -51,6 +51,8 @@ _LAW_CODES = {"paper": tracking_kernels.PAPER, "predictor": tracking_kernels.PRE
 #: the dtype :meth:`Tracker.update` accepts (float64 of native byte order; compared by
 #: identity first, the common case, then by value: an unpickled array has its own object)
 _FLOAT64 = np.dtype(np.float64)
+#: the strides of a contiguous (6,) float64 array (the general state's entry reads no other)
+_CONTIGUOUS = (8,)
 
 
 @dataclass(frozen=True)
@@ -176,8 +178,9 @@ def track(grasp: Grasp, times, wrenches, law: str = "predictor", gain: float = 1
     for k in range(n_samples):
         current = wrenches[k]
         begin = clock()
-        forces[k] = update(current)
+        update(current)
         update_time[k] = clock() - begin
+        forces[k] = tracker.t
         grad_norm[k] = tracker.grad_norm()
         zeta[k] = tracker.zeta_dt / dt
     margin, status = sample_flags(grasp, forces, wrenches)
@@ -196,9 +199,9 @@ class Tracker:
     contacts (the two-disk hand) takes a fixed-size path, chosen here by the grasp's
     structure: one float array of 137 numbers (t, the linear map w ↦ t_p(w) and the
     direction of ker G in closed form, the contacts' geometry, the scratch) and an entry
-    of two arguments (:func:`tracking_kernels.two_hard_update`; the general state stays
-    the tested reference, ``tests/test_tracking.py``). The paper's law and every other
-    grasp take the general state.
+    of two arguments (:func:`tracking_kernels.two_hard_update`, compiled for a wrench of
+    any stride; the general state stays the tested reference, ``tests/test_tracking.py``).
+    The paper's law and every other grasp take the general state.
 
     Parameters
     ----------
@@ -214,7 +217,9 @@ class Tracker:
     Attributes
     ----------
     t : (len(t),) the tracked forces, a view of the state that every update overwrites
-        [N, N·m];  zeta_dt : the last update's clamped ζΔt (NaN for the predictor).
+        [N, N·m] (a control loop sends them on at once, so an update allocates nothing; a
+        caller that keeps them copies them);  zeta_dt : the last update's clamped ζΔt (NaN
+        for the predictor).
     """
 
     def __init__(self, grasp: Grasp, wrench, law: str = "predictor", gain: float = 1.0,
@@ -246,7 +251,8 @@ class Tracker:
         if fixed is not None:
             self._F, self._I = fixed, None
             self.t = fixed[tracking_kernels.X_T:tracking_kernels.X_T + 6]
-            self._update = bound(tracking_kernels.two_hard_update, fixed, w0)
+            # the entry of a strided wrench (numba's layout "A") reads every (6,) array
+            self._update = bound(tracking_kernels.two_hard_update, fixed, np.repeat(w0, 2)[::2])
             self._grad_norm = bound(tracking_kernels.two_hard_gradient_norm, fixed)
         else:
             self._F, self._I = tracking_kernels.make_state(_LAW_CODES[law], float(gain),
@@ -263,16 +269,22 @@ class Tracker:
         """Step the law to the new wrench ``w`` (6,) [N, N·m] and return :attr:`t` (the
         state's own array, overwritten by the next update: copy it to keep it).
 
-        ``w`` must be a float64 array of shape (6,), C-contiguous (a row of a (T, 6)
-        array is): the pre-bound entry reads its six numbers without a check of its
-        own, so anything else is refused here (ValueError)."""
-        if type(w) is not np.ndarray or (w.dtype is not _FLOAT64 and w.dtype != _FLOAT64) \
-                or w.shape != (6,) or w.strides != (8,):
-            raise ValueError("w must be a C-contiguous float64 array of shape (6,)")
-        if self._I is None:
-            self._update(self._F, w)
-        else:
-            self.zeta_dt = self._update(self._F, self._I, w)
+        ``w`` is a float64 array (native byte order) of shape (6,), contiguous or strided
+        (a row of a (T, 6) array, a column of a (6, T) one); anything else is refused
+        (ValueError): the pre-bound entry reads the six numbers without a check of its
+        own. The test is three attribute reads, the least that keeps the entry safe (its
+        argument conversion would read a 2-d array into a 1-d structure)."""
+        try:
+            if w.ndim != 1 or len(w) != 6 or (w.dtype is not _FLOAT64 and w.dtype != _FLOAT64):
+                raise ValueError
+            if self._I is None:
+                self._update(self._F, w)
+            else:
+                if w.strides != _CONTIGUOUS:
+                    w = np.ascontiguousarray(w)
+                self.zeta_dt = self._update(self._F, self._I, w)
+        except (AttributeError, TypeError, ValueError):
+            raise ValueError("w must be a float64 array of shape (6,)") from None
         return self.t
 
     def grad_norm(self) -> float:
