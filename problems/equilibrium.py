@@ -18,6 +18,11 @@ RANK_TOL = 1e-9
 RANGE_TOL = 1e-9
 #: the one-sided Jacobi SVD rotates a column pair while |cos∠| exceeds this
 JACOBI_TOL = 1e-15
+#: the compiled reduction takes the pivoted QR of the scaled Gᵀ (no SVD) when its last
+#: pivot |R₆₆| exceeds this times the first |R₁₁|: then σ_min/σ_max of the scaled G is
+#: above 3/√(4⁶ + 35)/√6 · QR_RANK_TOL ≈ 1.9e-9 > RANK_TOL (σ_min ≥ 3|R₆₆|/√(4⁶ + 35)
+#: for column pivoting, σ_max ≤ √6 |R₁₁|), so the rank is 6 as the SVD decides it
+QR_RANK_TOL = 1e-7
 
 
 @njit
@@ -170,16 +175,91 @@ def _thin_svd(Gs):
 
 
 @njit
+def _full_rank_rows(Gs, ws, scale):
+    """The reduction of a scaled G of full rank 6 by a Householder QR with column pivoting
+    of Gsᵀ (m×6, m ≥ 6): Gsᵀ P = Q R, so Gs = P Rᵀ Qᵀ, Gr = Qᵀ (orthonormal rows),
+    wr = R⁻ᵀ Pᵀ ws and T = D P R⁻¹ (D = diag(scale)); ≈ 8 m · 36 flops, no iteration.
+
+    Returns (ok, Gr (6, m), wr (6,), T (6, 6)); ok is False (and the rest unset) when
+    |R₆₆| ≤ QR_RANK_TOL · |R₁₁| (the rank is then decided by the SVD)."""
+    m = Gs.shape[1]
+    X = np.ascontiguousarray(Gs.T)
+    piv = np.arange(6)
+    beta = np.empty(6)
+    diag = np.empty(6)
+    for k in range(6):
+        best, kbest = -1.0, k
+        for j in range(k, 6):
+            v = 0.0
+            for a in range(k, m):
+                v += X[a, j] * X[a, j]
+            if v > best:
+                best, kbest = v, j
+        if kbest != k:
+            for a in range(m):
+                X[a, k], X[a, kbest] = X[a, kbest], X[a, k]
+            piv[k], piv[kbest] = piv[kbest], piv[k]
+        norm = np.sqrt(best)
+        alpha = -norm if X[k, k] >= 0.0 else norm
+        diag[k] = alpha
+        if abs(alpha) <= QR_RANK_TOL * abs(diag[0]):
+            return False, X, ws, X
+        # the reflector v = x − α e_k in X[k:, k], β = 2 / vᵀv
+        X[k, k] -= alpha
+        beta[k] = 1.0 / (norm * (norm + abs(X[k, k] + alpha)))
+        for j in range(k + 1, 6):
+            v = 0.0
+            for a in range(k, m):
+                v += X[a, k] * X[a, j]
+            v *= beta[k]
+            for a in range(k, m):
+                X[a, j] -= v * X[a, k]
+    # R⁻¹ (upper triangular), R's strict upper part in X[:6, :6], its diagonal in diag
+    Ri = np.zeros((6, 6))
+    for j in range(6):
+        Ri[j, j] = 1.0 / diag[j]
+        for i in range(j - 1, -1, -1):
+            v = 0.0
+            for k in range(i + 1, j + 1):
+                v += X[i, k] * Ri[k, j]
+            Ri[i, j] = -v / diag[i]
+    # wr = R⁻ᵀ Pᵀ ws, T = D P R⁻¹
+    wr = np.zeros(6)
+    T = np.empty((6, 6))
+    for k in range(6):
+        v = 0.0
+        for j in range(k + 1):
+            v += Ri[j, k] * ws[piv[j]]
+        wr[k] = v
+        for j in range(6):
+            T[piv[j], k] = scale[piv[j]] * Ri[j, k]
+    # Gr = Qᵀ: the first 6 columns of H₁ ⋯ H₆, accumulated backwards
+    Gr = np.zeros((6, m))
+    for k in range(6):
+        Gr[k, k] = 1.0
+    for k in range(5, -1, -1):
+        for c in range(k, 6):
+            v = 0.0
+            for a in range(k, m):
+                v += X[a, k] * Gr[c, a]
+            v *= beta[k]
+            for a in range(k, m):
+                Gr[c, a] -= v * X[a, k]
+    return True, Gr, wr, T
+
+
+@njit
 def reduce_equilibrium(G, w, scale, jacobi=False):
     """Row-reduce G t + w = 0 in the scaled metric.
 
     Parameters
     ----------
     G : (6, m) grasp matrix; w : (6,) external wrench [N, N·m]; scale : (6,) row scaling.
-    jacobi : factor the scaled G by the compiled one-sided Jacobi SVD (:func:`_thin_svd`,
-        no LAPACK call; what the compiled solvers use) instead of LAPACK's. Both give the
-        same rank, row space, t_p, residual and u_out (to rounding) and another orthonormal
-        basis Gr of the same row space (wr and T follow Gr).
+    jacobi : no LAPACK call (what the compiled solvers use): a G of full rank 6 by the
+        pivoted QR of :func:`_full_rank_rows` (residual and u_out exactly zero: range(G)
+        is all of R⁶), any other by the compiled one-sided Jacobi SVD (:func:`_thin_svd`).
+        Both give LAPACK's rank, row space, t_p, residual and u_out (to rounding) and
+        another orthonormal basis Gr of the same row space (wr and T follow Gr).
 
     Returns
     -------
@@ -200,6 +280,14 @@ def reduce_equilibrium(G, w, scale, jacobi=False):
         ws[a] = w[a] * scale[a]
         for b in range(m):
             Gs[a, b] = G[a, b] * scale[a]
+    if jacobi and m >= 6:
+        ok, Gr, wr, T = _full_rank_rows(Gs, ws, scale)
+        if ok:
+            t_p = np.zeros(m)
+            for k in range(6):
+                for b in range(m):
+                    t_p[b] -= Gr[k, b] * wr[k]
+            return 6, Gr, wr, t_p, 0.0, np.zeros(6), T
     if jacobi:
         U, s, Vt = _thin_svd(Gs)
     else:

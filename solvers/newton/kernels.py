@@ -363,7 +363,9 @@ def reduced_core(geo, GrT, wr, kappa, eps, max_iter, warm, t_out, scr, work):
 def barrier_solve(record, models, kappa_rel, eps, max_iter, warm):
     """:func:`barrier_core` on a grasp's record (one argument for its ten float fields,
     because numba's dispatch costs per argument) with its own workspace.
-    Returns (code, t, V, steps, κ̄, u)."""
+    Returns (code, t, V, steps, κ̄): one array, since the entry point boxes each returned
+    array through a Python call (the certificate of a wrench outside range(G) is the
+    caller's, :func:`gfobench.solvers.common.range_certificate`)."""
     n = models.shape[0]
     positions, normals, mu, fmin, fmax, weights, torsion, reference_point, wrench = \
         grasp_fields(record, n)
@@ -374,7 +376,7 @@ def barrier_solve(record, models, kappa_rel, eps, max_iter, warm):
         positions, normals, models, mu, fmin, fmax, weights, torsion, reference_point,
         wrench, kappa_rel, eps, max_iter, warm, t, u, make_scratch(), make_work(n, m),
     )
-    return code, t, V, steps, kappa, u
+    return code, t, V, steps, kappa
 
 
 @njit

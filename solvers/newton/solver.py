@@ -123,7 +123,7 @@ def fast_kernel(grasp: Grasp):
     """The compiled fast path for ``grasp``'s structure: :data:`SPECIAL_KERNELS` (two hard
     contacts: scalar code in the coordinate of ker G) or the general
     :func:`kernels.barrier_solve`. Both take and return the same (record, models, κ_rel,
-    eps, max_iter, warm) → (code, t, V, steps, κ̄, u)."""
+    eps, max_iter, warm) → (code, t, V, steps, κ̄)."""
     return SPECIAL_KERNELS.get(grasp.structure, kernels.barrier_solve)
 
 
@@ -193,7 +193,7 @@ class BarrierNewton(Solver):
         start = time.perf_counter()
         try:
             entry = _STRUCTURE_ENTRIES.get(grasp.structure) or bound_entry(grasp)
-            code, t, V, steps, kappa, _ = entry(grasp.record, grasp.models, self.kappa_rel,
+            code, t, V, steps, kappa = entry(grasp.record, grasp.models, self.kappa_rel,
                                                 eps, self.max_iterations, _NO_WARM)
             if code == kernels.OPTIMAL:
                 return Result(self.id, grasp.name, "optimal", t, V, steps, 0.0,
@@ -212,11 +212,11 @@ class BarrierNewton(Solver):
         start = time.perf_counter()
         eps = SETTINGS_EPS[settings]
         if warm_start is None:
-            code, t, V, steps, kappa, u = bound_entry(grasp)(
+            code, t, V, steps, kappa = bound_entry(grasp)(
                 grasp.record, grasp.models, self.kappa_rel, eps, self.max_iterations,
                 _NO_WARM)
         else:
-            code, t, V, steps, kappa, u = fast_kernel(grasp)(
+            code, t, V, steps, kappa = fast_kernel(grasp)(
                 grasp.record, grasp.models, self.kappa_rel, eps, self.max_iterations,
                 _warm(grasp, warm_start))
         return self._conclude(grasp, settings, warm_start, time_limit, start, code, t, V,

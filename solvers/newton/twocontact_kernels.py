@@ -200,11 +200,10 @@ def setup_from_record(record, X, kappa_rel):
 @njit
 def two_hard_solve(record, models, kappa_rel, eps, max_iter, warm):
     """:func:`gfobench.solvers.newton.kernels.barrier_solve` for a grasp of two hard
-    contacts (same arguments and returns: (code, t, V, steps, κ̄, u)) as scalar code in
+    contacts (same arguments and returns: (code, t, V, steps, κ̄)) as scalar code in
     the coordinate y of ker G (module docstring); codes OPTIMAL, NOT_IN_OMEGA (t the
     minimizer of V_κ̄) and OUTSIDE_RANGE (t NaN) here, everything else from
-    ``barrier_solve`` itself. ``u`` stays zero for a wrench outside range(G) (the caller
-    builds that certificate)."""
+    ``barrier_solve`` itself."""
     ok, residual = two_hard_residual(record)
     if not ok or warm.shape[0] != 0:
         return kernels.barrier_solve(record, models, kappa_rel, eps, max_iter, warm)
@@ -212,13 +211,12 @@ def two_hard_solve(record, models, kappa_rel, eps, max_iter, warm):
     setup_from_record(record, X, kappa_rel)
     kappa = X[KAPPA * BLOCK]
     t = np.empty(6)
-    u = np.zeros(6)
     if residual > equilibrium.RANGE_TOL:
         t[:] = np.nan
-        return kernels.OUTSIDE_RANGE, t, np.nan, 0, kappa, u
+        return kernels.OUTSIDE_RANGE, t, np.nan, 0, kappa
     ok, y, V, steps = minimize_y(center(X), X, eps, max_iter)
     if not ok:
         return kernels.barrier_solve(record, models, kappa_rel, eps, max_iter, warm)
     forces_at(y, X, t)
     top, _ = _max_sigma(y, X, 0)
-    return (kernels.OPTIMAL if top < -kappa else kernels.NOT_IN_OMEGA), t, V, steps, kappa, u
+    return (kernels.OPTIMAL if top < -kappa else kernels.NOT_IN_OMEGA), t, V, steps, kappa
