@@ -269,7 +269,7 @@ def test_bad_options_are_refused(options):
         get("barrier:newton", **options)
 
 
-# -- the compiled SVD of the reduction ------------------------------------------------------
+# -- the compiled reduction (pivoted QR at full rank, else the Jacobi SVD) -----------------
 def _reductions_agree(G, w, scale):
     from gfobench.problems import equilibrium
 
@@ -326,7 +326,8 @@ out = []
 for solver_id in ("barrier:newton", "barrier:newton-phase1"):
     for g in grasps:
         r = get(solver_id).solve(g)
-        out.append([r.status, None if r.forces is None else r.forces.tolist(), r.iterations])
+        out.append([r.status, None if r.forces is None else r.forces.tolist(), r.iterations,
+                    r.info.get("proposition")])
 print(json.dumps(out))
 """
 
@@ -339,8 +340,13 @@ def test_numba_and_numpy_paths_agree():
         done = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True,
                               text=True, check=True)
         runs[jit] = json.loads(done.stdout.strip().splitlines()[-1])
+    # a Proposition-3 verdict's count includes the Δk grid, whose dŷ/dξ solves a system
+    # with curvatures 3/ξ⁴ that amplifies the paths' rounding differences (loaded-3: the
+    # same t_ξ bitwise, dŷ/dξ 1e-8 relative apart), so only its verdict is compared
     for compiled, plain in zip(runs["0"], runs["1"], strict=True):
-        assert compiled[0] == plain[0] and compiled[2] == plain[2]
+        assert compiled[0] == plain[0] and compiled[3] == plain[3]
+        if compiled[3] != 3:
+            assert compiled[2] == plain[2]
         if compiled[1] is not None:
             assert force_error(np.array(plain[1]), np.array(compiled[1])) <= 1e-12
 
