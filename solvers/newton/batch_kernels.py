@@ -21,6 +21,8 @@ from . import kernels, phase1_kernels
 #: Proposition 3 left the verdict open after every κ reduction (``failed``, reason
 #: ``undetermined``)
 UNDETERMINED = 12
+#: a grasp's code before it is decided (by a lane kernel, else by :func:`finish`)
+UNDECIDED = -1
 
 
 @njit
@@ -136,8 +138,9 @@ def solve_one(record, models, kappa_rel, eps, m_factor, max_reductions, max_iter
 @njit
 def solve_all(records, models, kappa_rel, eps, m_factor, max_reductions, max_iter, safety,
               grid_steps, box_floor, threshold_rel, gap_rel):
-    """``barrier:newton`` on N grasps with the same contact models, each finished here: the
-    fast path with one workspace, then :func:`procedure` where Proposition 2 fails at κ̄.
+    """``barrier:newton`` on N grasps with the same contact models, every one through
+    :func:`finish`: the fast path with one workspace, then :func:`procedure` where
+    Proposition 2 fails at κ̄.
 
     Parameters
     ----------
@@ -153,37 +156,27 @@ def solve_all(records, models, kappa_rel, eps, m_factor, max_reductions, max_ite
     NaN), steps (N,) Newton steps.
     """
     N = records.shape[0]
-    n = models.shape[0]
     m = equilibrium.contact_offsets(models)[-1]
-    codes = np.empty(N, dtype=np.int64)
+    codes = np.full(N, UNDECIDED)
     forces = np.empty((N, m))
     values = np.empty(N)
     steps = np.empty(N, dtype=np.int64)
-    u = np.zeros(6)
-    scr = kernels.make_scratch()
-    work = kernels.make_work(n, m)
-    for k in range(N):
-        code, V, s = solve_one(records[k], models, kappa_rel, eps, m_factor, max_reductions,
-                               max_iter, safety, grid_steps, box_floor, threshold_rel,
-                               gap_rel, forces[k], u, scr, work)
-        codes[k] = code
-        values[k] = V
-        steps[k] = s
+    finish(records, models, kappa_rel, eps, m_factor, max_reductions, max_iter, safety,
+           grid_steps, box_floor, threshold_rel, gap_rel, codes, forces, values, steps)
     return codes, forces, values, steps
 
 
 @njit
 def finish(records, models, kappa_rel, eps, m_factor, max_reductions, max_iter, safety,
-           grid_steps, box_floor, threshold_rel, gap_rel, codes, forces, values, steps,
-           undecided):
-    """The grasps a lane kernel left (codes[k] == ``undecided``) through :func:`solve_one`,
+           grid_steps, box_floor, threshold_rel, gap_rel, codes, forces, values, steps):
+    """The grasps not yet decided (codes[k] == :data:`UNDECIDED`) through :func:`solve_one`,
     their rows of codes, forces, values and steps overwritten (arguments as in
     :func:`solve_all`)."""
     u = np.zeros(6)
     scr = kernels.make_scratch()
     work = kernels.make_work(models.shape[0], forces.shape[1])
     for k in range(records.shape[0]):
-        if codes[k] == undecided:
+        if codes[k] == UNDECIDED:
             codes[k], values[k], steps[k] = solve_one(
                 records[k], models, kappa_rel, eps, m_factor, max_reductions, max_iter,
                 safety, grid_steps, box_floor, threshold_rel, gap_rel, forces[k], u, scr,

@@ -26,9 +26,10 @@ it differs), so the forces agree to its stopping rule.
 
 A lane with a rank-deficient G (a pivot of G Gᵀ or of S below :data:`PIVOT_REL` of the
 largest), a start at p_i = 0, no convergence within the schedule or Proposition 2 failing
-(every infeasible or undetermined grasp among them) is left UNDECIDED for the general
-compiled loop (:func:`.batch_kernels.finish`), so every status is the single solver's.
-σ is :func:`gfobench.problems.sigma.hard_rows`, φ_κ :func:`gfobench.problems.cost.phi_at`.
+(every infeasible or undetermined grasp among them) is left UNDECIDED
+(:data:`.batch_kernels.UNDECIDED`) for the general compiled loop
+(:func:`.batch_kernels.finish`), so every status is the single solver's. σ is
+:func:`gfobench.problems.sigma.hard_rows`, φ_κ :func:`gfobench.problems.cost.phi_at`.
 """
 
 import numpy as np
@@ -37,7 +38,7 @@ from gfobench.problems._jit import njit
 from gfobench.problems.sigma import hard_rows
 
 from . import batch_kernels, kernels
-from .lane_kernels import UNDECIDED, alpha_inline, phi_inline
+from .lane_kernels import alpha_inline, phi_inline
 
 #: lanes per block
 BLOCK = 32
@@ -490,7 +491,7 @@ def hard_lanes(records, n, kappa_rel, codes, forces, values, steps):
                 for c in range(m):
                     forces[k, c] = T[c * BLOCK + l]
             else:
-                codes[k] = UNDECIDED
+                codes[k] = batch_kernels.UNDECIDED
 
 
 @njit
@@ -507,5 +508,5 @@ def solve_hard(records, models, kappa_rel, eps, m_factor, max_reductions, max_it
     hard_lanes(records, n, kappa_rel, codes, forces, values, steps)
     batch_kernels.finish(records, models, kappa_rel, eps, m_factor, max_reductions, max_iter,
                          safety, grid_steps, box_floor, threshold_rel, gap_rel, codes,
-                         forces, values, steps, UNDECIDED)
+                         forces, values, steps)
     return codes, forces, values, steps

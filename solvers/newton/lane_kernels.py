@@ -54,8 +54,6 @@ STEP_TOL = 1e-9
 RANGE_REL = 1e-13
 #: max σ(y*) above this · max fmax is ``infeasible`` here (1000× the box test's threshold)
 INFEASIBLE_REL = 1e-3
-#: a lane's code before it is decided (left to the general loop)
-UNDECIDED = -1
 
 
 #: the rows of a block's lane data X (ROWS · BLOCK,), row-major (:func:`_setup`): the
@@ -198,7 +196,7 @@ def two_hard(positions, normals, mu, fmin, fmax, weights, reference_point, wrenc
     codes (N,), forces (N, 6), values (N,), steps (N,) : out; a decided lane gets OPTIMAL
     (its forces [N], V_0 and Newton steps) or INFEASIBLE (NaN forces and V; as its steps
     the BISECTIONS of the margin search that decided it, no Newton step), every other lane
-    UNDECIDED.
+    ``batch_kernels.UNDECIDED``.
     """
     N = mu.shape[0]
     X = np.empty(ROWS * BLOCK)
@@ -221,7 +219,7 @@ def two_hard(positions, normals, mu, fmin, fmax, weights, reference_point, wrenc
             top, _ = _max_sigma(y, X, l)
             scale = max(X[FMAX_ * BLOCK + l], X[(FMAX_ + 1) * BLOCK + l])
             infeasible = usable[l] and top > INFEASIBLE_REL * scale
-            codes[b0 + l] = kernels.INFEASIBLE if infeasible else UNDECIDED
+            codes[b0 + l] = kernels.INFEASIBLE if infeasible else batch_kernels.UNDECIDED
             usable[l] = usable[l] and top < -X[KAPPA * BLOCK + l]
             live += usable[l]
             S[Y * BLOCK + l] = y
@@ -297,7 +295,8 @@ def setup_geometry(X, l, kappa_rel, c1x, c1y, c1z, c2x, c2y, c2z, rx, ry, rz, fx
 @njit
 def _finish(y, X, l, moved, k, codes, forces, values, steps):
     """A last Newton step of lane l, the convergence test and Proposition 2: OPTIMAL with
-    the forces, V_0 and the steps into row k, or UNDECIDED."""
+    the forces, V_0 and the steps into row k, or left UNDECIDED
+    (:data:`.batch_kernels.UNDECIDED`)."""
     _, g, H = _cost(y, X, l)
     step = g / H
     y -= step
@@ -328,17 +327,17 @@ def solve_two_hard(positions, normals, mu, fmin, fmax, weights, torsion, referen
     steps = np.empty(N, dtype=np.int64)
     two_hard(positions, normals, mu, fmin, fmax, weights, reference_point, wrench, kappa_rel,
              codes, forces, values, steps)
-    rows = np.flatnonzero(codes == UNDECIDED)
+    rows = np.flatnonzero(codes == batch_kernels.UNDECIDED)
     if rows.shape[0]:
         records = batch_kernels.pack_records(positions, normals, mu, fmin, fmax, weights,
                                              torsion, reference_point, wrench, rows)
-        left = np.full(rows.shape[0], UNDECIDED)
+        left = np.full(rows.shape[0], batch_kernels.UNDECIDED)
         left_forces = np.empty((rows.shape[0], 6))
         left_values = np.empty(rows.shape[0])
         left_steps = np.empty(rows.shape[0], dtype=np.int64)
         batch_kernels.finish(records, models, kappa_rel, eps, m_factor, max_reductions,
                              max_iter, safety, grid_steps, box_floor, threshold_rel, gap_rel,
-                             left, left_forces, left_values, left_steps, UNDECIDED)
+                             left, left_forces, left_values, left_steps)
         for j in range(rows.shape[0]):
             k = rows[j]
             codes[k], values[k], steps[k] = left[j], left_values[j], left_steps[j]
