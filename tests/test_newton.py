@@ -20,6 +20,7 @@ from hypothesis import strategies as st
 
 from gfobench.problems import Contact, Grasp, instances
 from gfobench.problems.check import check
+from gfobench.problems.contacts import HARD
 from gfobench.problems.cost import phi_at
 from gfobench.problems.grasp import RECORD_FIELDS
 from gfobench.solvers import get
@@ -418,18 +419,27 @@ def test_the_null_space_step_is_the_schur_step(grasp, kappa_rel):
         assert lam2 == pytest.approx(lam2_schur, rel=1e-8, abs=1e-300)
 
 
-@settings(max_examples=60)
-@given(grasp=model_helpers.grasps(max_contacts=6), kappa_rel=st.sampled_from([1e-2, 1.0]),
-       c_scale=st.sampled_from([0.0, 1e-3]))
+#: grasps of 3 … 8 hard contacts: at full rank (r = 6) their borderless step takes
+#: step_kernels._hard_schur6
+HARD_GRASPS = st.builds(
+    lambda n, layout, seed: model_helpers.random_grasp(np.random.default_rng(seed),
+                                                       ["hard"] * n, layout),
+    st.integers(3, 8), st.sampled_from(model_helpers.LAYOUTS), st.integers(0, 2**32 - 1))
+
+
+@settings(max_examples=80)
+@given(grasp=st.one_of(model_helpers.grasps(max_contacts=6), HARD_GRASPS),
+       kappa_rel=st.sampled_from([1e-2, 1.0]), c_scale=st.sampled_from([0.0, 1e-3]))
 def test_the_borderless_schur_step_is_the_bordered_one(grasp, kappa_rel, c_scale):
-    """kkt_step without a border skips the border's (zero) terms: the same ok, λ², Δt and ν
-    to the bit as the body with them (step_kernels._kkt_step with ``bordered``), on
-    feasible and infeasible loads, with and without an equality residual c."""
+    """kkt_step without a border skips the border's (zero) terms, and for hard contacts at
+    r = 6 sums S's shares in scalars (step_kernels._hard_schur6): the same ok, λ², Δt and
+    ν to the bit as the general body with the border's terms (step_kernels._kkt_step with
+    ``bordered``), on mixed and all-hard grasps, with and without an equality residual c."""
     geo, GrT, wr, _, _, _ = kernels.prepare(grasp.record, grasp.models)
     m, r = GrT.shape
     t, zero_force = kernels.start_point(geo, GrT, wr)
     assume(zero_force < 0)
-    event(f"r = {r}")
+    event(f"r = {r}, all hard: {bool((grasp.models == HARD).all())}")
     work = kernels.make_work(grasp.n_contacts, m)
     general = kernels.make_work(grasp.n_contacts, m)
     g, Hb = work[kernels.W_GRAD], work[kernels.W_HESS]

@@ -12,6 +12,8 @@ steps instead through the (m − r)×(m − r) reduced Hessian AᵀHA in an orth
 of ker G (:func:`null_space_step`), which costs less, needs no block factors and lies in
 ker G by construction. The phase-I step has one more variable, the margin s, that couples
 every block: it is eliminated as a border of the Schur system (one extra row and column).
+At the full rank r = 6 the passes over Gr and a hard block's share of S run with the
+literal size in small loops of their own (the same sums in the same order).
 """
 
 import numpy as np
@@ -43,6 +45,56 @@ PIVOT_FLOOR = 1e-15
 #: than CONSISTENCY relative
 REFINEMENTS = 2
 CONSISTENCY = 1e-8
+
+
+# -- products with Gr: literal sizes for the full rank r = 6 --------------------------------
+@njit(inline=True)
+def gr_times(GrT, x, sign, base, out):
+    """out (r,) ← base + Gr (sign · x): each sum from base[k] over a = 0 … m − 1 in order
+    (x (m,), sign ±1). One pass over GrT's rows (m, r), the r sums side by side; at the
+    full rank r = 6 (every grasp with more than two contacts in general position) they
+    are six scalars the compiler keeps in registers, instead of a loop of r at run time
+    over sums in memory — the same sums in the same order either way."""
+    m, r = GrT.shape
+    if r == 6:
+        v0, v1, v2, v3, v4, v5 = base[0], base[1], base[2], base[3], base[4], base[5]
+        for a in range(m):
+            xa = sign * x[a]
+            v0 += GrT[a, 0] * xa
+            v1 += GrT[a, 1] * xa
+            v2 += GrT[a, 2] * xa
+            v3 += GrT[a, 3] * xa
+            v4 += GrT[a, 4] * xa
+            v5 += GrT[a, 5] * xa
+        out[0], out[1], out[2], out[3], out[4], out[5] = v0, v1, v2, v3, v4, v5
+        return
+    for k in range(r):
+        out[k] = base[k]
+    for a in range(m):
+        xa = sign * x[a]
+        for k in range(r):
+            out[k] += GrT[a, k] * xa
+
+
+@njit(inline=True)
+def grt_times(GrT, y, sign, base, out):
+    """out (m,) ← base + Grᵀ (sign · y): each entry from base[a] over k = 0 … r − 1 in
+    order (y (r,), sign ±1; out may be base). At r = 6 the six sign · y[k] are scalars and
+    the sum over k is unrolled."""
+    m, r = GrT.shape
+    if r == 6:
+        y0, y1, y2 = sign * y[0], sign * y[1], sign * y[2]
+        y3, y4, y5 = sign * y[3], sign * y[4], sign * y[5]
+        for a in range(m):
+            out[a] = (base[a] + GrT[a, 0] * y0 + GrT[a, 1] * y1 + GrT[a, 2] * y2
+                      + GrT[a, 3] * y3 + GrT[a, 4] * y4 + GrT[a, 5] * y5)
+        return
+    for a in range(m):
+        v = base[a]
+        for k in range(r):
+            v += GrT[a, k] * (sign * y[k])
+        out[a] = v
+
 
 # -- the structured Newton step ---------------------------------------------------------
 @njit(inline=True)
@@ -180,6 +232,68 @@ def _block_schur(Hb, i, d, o, GrT, r, bordered, b, Sr, grb, Y, yb):
 
 
 @njit(inline=True)
+def _hard_schur6(Hb, GrT, offsets, n, Sr):
+    """Every contact's share of S = Gr H⁻¹ Grᵀ (r = 6, hard contacts only, no border):
+    :func:`_block_schur`'s sums with d = 3 and r = 6 written out, the 21 entries of S's
+    lower triangle carried in scalars across the contacts instead of in the (6, 6) array
+    (the same products, summed in the same order: the same S to the bit). Hb holds the
+    blocks' factors L_i; Sr (6, 6) ← S, its upper triangle zero."""
+    s00 = s10 = s11 = s20 = s21 = s22 = s30 = s31 = s32 = s33 = s40 = 0.0
+    s41 = s42 = s43 = s44 = s50 = s51 = s52 = s53 = s54 = s55 = 0.0
+    for i in range(n):
+        o = offsets[i]
+        inv0, inv1, inv2 = 1.0 / Hb[i, 0, 0], 1.0 / Hb[i, 1, 1], 1.0 / Hb[i, 2, 2]
+        l10, l20, l21 = Hb[i, 1, 0], Hb[i, 2, 0], Hb[i, 2, 1]
+        # the columns of Y = L_i⁻¹ Gr_iᵀ, as _block_forward_columns forms them
+        a0 = GrT[o, 0] * inv0
+        b0 = (GrT[o + 1, 0] - l10 * a0) * inv1
+        c0 = (GrT[o + 2, 0] - l20 * a0 - l21 * b0) * inv2
+        a1 = GrT[o, 1] * inv0
+        b1 = (GrT[o + 1, 1] - l10 * a1) * inv1
+        c1 = (GrT[o + 2, 1] - l20 * a1 - l21 * b1) * inv2
+        a2 = GrT[o, 2] * inv0
+        b2 = (GrT[o + 1, 2] - l10 * a2) * inv1
+        c2 = (GrT[o + 2, 2] - l20 * a2 - l21 * b2) * inv2
+        a3 = GrT[o, 3] * inv0
+        b3 = (GrT[o + 1, 3] - l10 * a3) * inv1
+        c3 = (GrT[o + 2, 3] - l20 * a3 - l21 * b3) * inv2
+        a4 = GrT[o, 4] * inv0
+        b4 = (GrT[o + 1, 4] - l10 * a4) * inv1
+        c4 = (GrT[o + 2, 4] - l20 * a4 - l21 * b4) * inv2
+        a5 = GrT[o, 5] * inv0
+        b5 = (GrT[o + 1, 5] - l10 * a5) * inv1
+        c5 = (GrT[o + 2, 5] - l20 * a5 - l21 * b5) * inv2
+        s00 += a0 * a0 + b0 * b0 + c0 * c0
+        s10 += a1 * a0 + b1 * b0 + c1 * c0
+        s11 += a1 * a1 + b1 * b1 + c1 * c1
+        s20 += a2 * a0 + b2 * b0 + c2 * c0
+        s21 += a2 * a1 + b2 * b1 + c2 * c1
+        s22 += a2 * a2 + b2 * b2 + c2 * c2
+        s30 += a3 * a0 + b3 * b0 + c3 * c0
+        s31 += a3 * a1 + b3 * b1 + c3 * c1
+        s32 += a3 * a2 + b3 * b2 + c3 * c2
+        s33 += a3 * a3 + b3 * b3 + c3 * c3
+        s40 += a4 * a0 + b4 * b0 + c4 * c0
+        s41 += a4 * a1 + b4 * b1 + c4 * c1
+        s42 += a4 * a2 + b4 * b2 + c4 * c2
+        s43 += a4 * a3 + b4 * b3 + c4 * c3
+        s44 += a4 * a4 + b4 * b4 + c4 * c4
+        s50 += a5 * a0 + b5 * b0 + c5 * c0
+        s51 += a5 * a1 + b5 * b1 + c5 * c1
+        s52 += a5 * a2 + b5 * b2 + c5 * c2
+        s53 += a5 * a3 + b5 * b3 + c5 * c3
+        s54 += a5 * a4 + b5 * b4 + c5 * c4
+        s55 += a5 * a5 + b5 * b5 + c5 * c5
+    Sr[:, :] = 0.0
+    Sr[0, 0] = s00
+    Sr[1, 0], Sr[1, 1] = s10, s11
+    Sr[2, 0], Sr[2, 1], Sr[2, 2] = s20, s21, s22
+    Sr[3, 0], Sr[3, 1], Sr[3, 2], Sr[3, 3] = s30, s31, s32, s33
+    Sr[4, 0], Sr[4, 1], Sr[4, 2], Sr[4, 3], Sr[4, 4] = s40, s41, s42, s43, s44
+    Sr[5, 0], Sr[5, 1], Sr[5, 2], Sr[5, 3], Sr[5, 4], Sr[5, 5] = s50, s51, s52, s53, s54, s55
+
+
+@njit(inline=True)
 def _kkt_factor(Hb, GrT, r, bordered, models, offsets, b, hss, Sr, grb, z2, Y, yb):
     """Factor the step's system: every block H_i = L_i L_iᵀ (in place in Hb), the Schur
     complement S = Gr H⁻¹ Grᵀ = L_S L_Sᵀ (in Sr), Gr H⁻¹ b (grb) and S⁻¹ Gr H⁻¹ b (z2).
@@ -194,29 +308,36 @@ def _kkt_factor(Hb, GrT, r, bordered, models, offsets, b, hss, Sr, grb, z2, Y, y
     the processor overlap the chains of consecutive contacts."""
     n = models.shape[0]
     ok = True
+    hard = True
     for i in range(n):
         # hard and soft blocks with their literal sizes, which the compiler unrolls
         if models[i] == HARD:
             ok = _block_cholesky(Hb, i, 3) and ok
         elif models[i] == SOFT:
             ok = _block_cholesky(Hb, i, 4) and ok
+            hard = False
         else:
             ok = _block_cholesky(Hb, i, 1) and ok
+            hard = False
     for a in range(r):
         grb[a] = 0.0
         for k in range(r):
             Sr[a, k] = 0.0
     bb = 0.0
-    for i in range(n):
-        if models[i] == HARD:
-            bb += _block_schur(Hb, i, 3, offsets[i], GrT, r, bordered, b, Sr, grb, Y,
-                               yb)
-        elif models[i] == SOFT:
-            bb += _block_schur(Hb, i, 4, offsets[i], GrT, r, bordered, b, Sr, grb, Y,
-                               yb)
-        else:
-            bb += _block_schur(Hb, i, 1, offsets[i], GrT, r, bordered, b, Sr, grb, Y,
-                               yb)
+    if hard and r == 6 and not bordered:
+        # every Newton step on V of a grasp of hard contacts at full rank
+        _hard_schur6(Hb, GrT, offsets, n, Sr)
+    else:
+        for i in range(n):
+            if models[i] == HARD:
+                bb += _block_schur(Hb, i, 3, offsets[i], GrT, r, bordered, b, Sr, grb, Y,
+                                   yb)
+            elif models[i] == SOFT:
+                bb += _block_schur(Hb, i, 4, offsets[i], GrT, r, bordered, b, Sr, grb, Y,
+                                   yb)
+            else:
+                bb += _block_schur(Hb, i, 1, offsets[i], GrT, r, bordered, b, Sr, grb, Y,
+                                   yb)
     ok = _schur_cholesky(Sr, r) and ok
     for k in range(r):
         z2[k] = grb[k]
@@ -252,14 +373,10 @@ def _kkt_solve(g, c, gs, Hb, GrT, r, bordered, models, offsets, b, coef, Sr, grb
         d_out[a] = g[a]
     _blocks_solve(Hb, models, offsets, d_out)
     bh = 0.0
-    for k in range(r):
-        nu[k] = c[k]
-    for a in range(m):
-        h = d_out[a]
-        if bordered:
-            bh += b[a] * h
-        for k in range(r):
-            nu[k] -= GrT[a, k] * h
+    if bordered:
+        for a in range(m):
+            bh += b[a] * d_out[a]
+    gr_times(GrT, d_out, -1.0, c, nu)
     _schur_solve(Sr, r, nu)
     ds = 0.0
     if bordered:
@@ -270,11 +387,14 @@ def _kkt_solve(g, c, gs, Hb, GrT, r, bordered, models, offsets, b, coef, Sr, grb
         for k in range(r):
             nu[k] -= z2[k] * ds
     # Δt = −H⁻¹ (g + b Δs + Grᵀ ν)
+    if bordered:
+        for a in range(m):
+            d_out[a] = g[a] + b[a] * ds
+        grt_times(GrT, nu, 1.0, d_out, d_out)
+    else:
+        grt_times(GrT, nu, 1.0, g, d_out)
     for a in range(m):
-        v = g[a] + b[a] * ds if bordered else g[a]
-        for k in range(r):
-            v += GrT[a, k] * nu[k]
-        d_out[a] = -v
+        d_out[a] = -d_out[a]
     _blocks_solve(Hb, models, offsets, d_out)
     return ds
 
@@ -321,8 +441,11 @@ def kkt_step(g, c, Hb, GrT, geo, work, b, gs, hss):
     residual of the full system (same factors, at most REFINEMENTS times), and Δt is
     finally projected exactly onto {Gr Δt = −c}. Without a border (g_s = 0, b = 0: Newton
     on V) the border's terms, exact zeros, are skipped (a run-time test): the general
-    body's results to the bit. (A literal r = 6 in the body, unrolled by the compiler,
-    was 1.37–1.54× faster per step but doubled the kernels' cold compile: docs/newton.md.)
+    body's results to the bit. (A literal r = 6 in the whole body, unrolled by the
+    compiler, was 1.37–1.54× faster per step but doubled the kernels' cold compile:
+    docs/newton.md. The literal r = 6 is kept in two small loops instead: the passes over
+    Gr, :func:`gr_times` and :func:`grt_times`, and the hard blocks' shares of S,
+    :func:`_hard_schur6` — the same sums in the same order.)
 
     Returns
     -------
@@ -363,17 +486,11 @@ def _kkt_step(g, c, Hb, GrT, r, bordered, geo, work, b, gs, hss):
         # the residual of [H Grᵀ b; Gr 0 0; bᵀ 0 h_ss] [Δt; ν; Δs] + [g; c; g_s]
         res_s = gs + hss * ds
         for a in range(m):
-            v = g[a] + delta[a] + b[a] * ds if bordered else g[a] + delta[a]
+            res_t[a] = g[a] + delta[a] + b[a] * ds if bordered else g[a] + delta[a]
             if bordered:
                 res_s += b[a] * d_out[a]
-            for k in range(r):
-                v += GrT[a, k] * nu[k]
-            res_t[a] = v
-        for k in range(r):
-            v = c[k]
-            for a in range(m):
-                v += GrT[a, k] * d_out[a]
-            res_c[k] = v
+        grt_times(GrT, nu, 1.0, res_t, res_t)
+        gr_times(GrT, d_out, 1.0, c, res_c)
         dds = _kkt_solve(res_t, res_c, res_s, Hb, GrT, r, bordered, models, offsets, b, coef,
                          Sr, grb, z2, delta, dnu)
         for a in range(m):
@@ -383,15 +500,10 @@ def _kkt_step(g, c, Hb, GrT, r, bordered, geo, work, b, gs, hss):
         ds += dds
     # exact projection onto {Gr Δt = −c} (Gr has orthonormal rows): its rounding would
     # otherwise meet the large multipliers ν of an active quadratic piece
-    for k in range(r):
-        v = c[k]
-        for a in range(m):
-            v += GrT[a, k] * d_out[a]
-        res_c[k] = v
+    gr_times(GrT, d_out, 1.0, c, res_c)
+    grt_times(GrT, res_c, -1.0, d_out, d_out)
     lam2 = -gs * ds
     for a in range(m):
-        for k in range(r):
-            d_out[a] -= GrT[a, k] * res_c[k]
         lam2 -= g[a] * d_out[a]
     return ok, lam2, ds
 
@@ -498,25 +610,15 @@ def null_space_step(g, Hb, A, dk, geo, work):
 @njit(inline=True)
 def equality_residual(t, GrT, wr, out):
     """out (r,) ← Gr t + wr."""
-    m, r = GrT.shape
-    for k in range(r):
-        v = wr[k]
-        for a in range(m):
-            v += GrT[a, k] * t[a]
-        out[k] = v
+    gr_times(GrT, t, 1.0, wr, out)
 
 
 @njit(inline=True)
 def project(t, GrT, wr, c):
     """t ← t − Grᵀ(Gr t + wr): the nearest point of the affine set {G t + w = 0}
     (c (r,) is scratch)."""
-    m, r = GrT.shape
     equality_residual(t, GrT, wr, c)
-    for a in range(m):
-        v = 0.0
-        for k in range(r):
-            v += GrT[a, k] * c[k]
-        t[a] -= v
+    grt_times(GrT, c, -1.0, t, t)
 
 
 @njit(inline=True)
