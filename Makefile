@@ -14,13 +14,8 @@ $(STAMP): pyproject.toml constraints.txt
 	$(BIN)/python -m pip install --quiet -c constraints.txt -e ".[test]"
 	touch $(STAMP)
 
-# pytest's workers (pytest-xdist): one per logical CPU, each taking whole test files
-# (`--dist loadfile`: a file's kernels are compiled by one worker, its module fixtures
-# built once); TEST_JOBS=0 runs every test in pytest's own process
-TEST_JOBS ?= logical
-
 test: install
-	$(BIN)/python -m pytest -q -p no:cacheprovider -n $(TEST_JOBS) --dist loadfile
+	$(BIN)/python -m pytest -q -p no:cacheprovider
 
 # mypy maps the package `gfobench` through a link to this checkout (see pyproject.toml)
 lint: install
