@@ -12,6 +12,7 @@ batch of units. The units come from :func:`gfobench.benchmarks.plan.plan`.
 from __future__ import annotations
 
 import contextlib
+import json
 import os
 import queue
 import signal
@@ -28,7 +29,7 @@ from pathlib import Path
 from .environment import worker_env
 from .plan import PlanError, Unit
 from .rows import ResultRow
-from .worker import WARMUP_LIMIT_S
+from .worker import WARMUP_LIMIT_S, compile_kernels, compile_targets
 
 #: seconds allowed for a worker's start-up (imports)
 START_LIMIT_S = 120.0
@@ -264,6 +265,7 @@ def run_batch(units: Sequence[Unit], parallel: int) -> list[dict]:
     """A Dask task: run ``units`` through a supervisor on this Dask worker."""
     from distributed import get_worker
 
+    compile_kernels(compile_targets(units))
     with Supervisor(f"dask-{get_worker().name}", parallel) as supervisor:
         return [supervisor.run(unit) for unit in units]
 
@@ -313,6 +315,26 @@ def parse_executor(jobs: int, dask: str | None) -> Executor:
             raise PlanError([f"--dask: {dask!r}: local:N needs N ≥ 1"])
         return Executor("dask", int(count), dask)
     return Executor("dask", dask_parallel(dask), dask)
+
+
+def compile_ahead(units: Sequence[Unit], executor: Executor) -> list[str]:
+    """Compile the kernels of ``units`` (:func:`gfobench.benchmarks.worker.compile_targets`)
+    before any worker starts, in a process of its own with the workers' environment and no
+    time limit; the solver ids (and ``tracking``) warmed up, none when no unit needs
+    compiled kernels. Under Dask nothing here: each Dask worker compiles for its own
+    machine in :func:`run_batch`.
+
+    Raises RuntimeError (its last line of stderr) when that process fails."""
+    targets = [] if executor.kind == "dask" else compile_targets(units)
+    if targets:
+        done = subprocess.run(
+            [sys.executable, "-c", "from gfobench.benchmarks.worker import compile_main; "
+             "compile_main()", json.dumps(targets)], env=worker_env(), stdin=subprocess.DEVNULL,
+            capture_output=True, text=True, check=False)
+        if done.returncode != 0:
+            lines = done.stderr.strip().splitlines()
+            raise RuntimeError(lines[-1] if lines else _describe_exit(done.returncode))
+    return [spec for spec, _ in targets]
 
 
 def execute(units: Sequence[Unit], executor: Executor, on_record: Callable[[dict], None],

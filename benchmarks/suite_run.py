@@ -105,8 +105,23 @@ def _has_failures(record: dict) -> bool:
 def _execute(pending, executor, journal, run_dir: Path, total: int,
              finished: list[dict]) -> None:
     """Run the pending units, journaling each record, under a progress bar."""
+    from rich.console import Console
+
     from . import runner
 
+    console = Console(stderr=True)
+    with console.status("compiling the run's kernels (numba: minutes on a source's first "
+                        "run, then loaded from its cache)"):
+        started = time.monotonic()
+        try:
+            warmed = runner.compile_ahead(pending, executor)
+        except Exception as error:  # the workers' own warm-ups still run and report it
+            console.print(f"compiling ahead failed ({type(error).__name__}: {error}); "
+                          "each worker compiles in its warm-up")
+        else:
+            if warmed:
+                console.print(f"kernels of {', '.join(warmed)} ready in "
+                              f"{time.monotonic() - started:.1f} s")
     lock, failures = threading.Lock(), [sum(map(_has_failures, finished))]
     with _progress() as progress:
         task = progress.add_task("units", total=total, completed=len(finished),

@@ -16,6 +16,7 @@ import os
 import signal
 import sys
 import traceback
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from multiprocessing.connection import Connection
 
@@ -24,7 +25,7 @@ import numpy as np
 from gfobench.problems import Grasp
 
 from . import suites
-from .plan import TRUTH_SETTINGS, Unit
+from .plan import TRACKING_INSTANCE, TRUTH_SETTINGS, Unit
 from .rows import ResultRow
 
 #: the instances every solver is warmed up on (untimed) before its first timed solve of a
@@ -84,6 +85,63 @@ def warm_up(solver, settings: str, time_limit: float | None = None) -> None:
     for grasp in filter(solver.supports, map(build, WARMUP_INSTANCES)):
         solve_row(grasp, solver.solve(grasp, settings, time_limit=time_limit), settings, 0,
                   False)
+
+
+def warm_up_tracking(grasp: Grasp) -> None:
+    """Track ``grasp`` with both laws over every load profile at 50 ms, and solve the last
+    profile's wrenches as a batch, untimed: every path of both laws (onsets and releases)
+    and of the exact batch is compiled or loaded before a tracking unit is timed."""
+    from gfobench.problems.instances import load_profile
+    from gfobench.solvers.newton.batch import solve_batch
+    from gfobench.solvers.newton.tracking import track
+
+    for profile in suites.LOAD_PROFILES:
+        times, wrenches = load_profile(profile, suites.PAPER_DT)
+        for law in suites.LAWS:
+            track(grasp, times, wrenches, law=law)
+    solve_batch([grasp.with_wrench(w) for w in wrenches], TRUTH_SETTINGS)
+
+
+def compile_targets(units: Sequence[Unit]) -> list[tuple[str, str]]:
+    """What :func:`compile_kernels` warms up for ``units``: (solver spec, settings) of each
+    installed solver whose kernels are compiled (:attr:`Solver.compiled`), with the first
+    settings a unit gives it, then ``("tracking", "")`` when a unit tracks."""
+    from gfobench.solvers.registry import installed, solver_class
+
+    from .references import METHODS
+
+    settings: dict[str, str] = {}
+    for unit in units:
+        if unit.kind != "tracking":
+            for spec in METHODS[unit.solver] if unit.kind == "reference" else [unit.solver]:
+                settings.setdefault(spec, unit.settings)
+    targets = [(spec, setting) for spec, setting in settings.items()
+               if installed(spec) and solver_class(spec).compiled]
+    return targets + [("tracking", "")] * any(unit.kind == "tracking" for unit in units)
+
+
+def compile_kernels(targets: Sequence[tuple[str, str]]) -> None:
+    """Warm up, in this process and with no time limit, the solvers and the tracker of
+    :func:`compile_targets`: numba compiles their kernels here, or loads them from its disk
+    cache, so that each worker's own warm-up only loads them and stays within
+    :data:`WARMUP_LIMIT_S` on a cold cache (a source's first run compiles minutes of
+    kernels on one core)."""
+    from gfobench.problems.instances import build
+    from gfobench.solvers import get
+
+    for spec, settings in targets:
+        if spec == "tracking":
+            warm_up_tracking(build(TRACKING_INSTANCE))
+        else:
+            warm_up(get(spec), settings)
+
+
+def compile_main() -> None:
+    """Entry point of the runner's compile process: ``argv`` = the JSON list of
+    :func:`compile_targets`."""
+    import json
+
+    compile_kernels(json.loads(sys.argv[1]))
 
 
 def _run_solve(unit: Unit, conn: Connection, state: _WorkerState) -> None:
@@ -187,11 +245,7 @@ def _run_tracking(unit: Unit, conn: Connection, state: _WorkerState) -> None:
     grasp = state.grasp(unit)
     if "tracking" not in state.warmed:
         conn.send(("begin", "warm-up of tracking", WARMUP_LIMIT_S))
-        for profile in suites.LOAD_PROFILES:  # onsets and releases: every path of both laws
-            times, wrenches = load_profile(profile, suites.PAPER_DT)
-            for law in suites.LAWS:
-                track(grasp, times, wrenches, law=law)
-        solve_batch([grasp.with_wrench(w) for w in wrenches], TRUTH_SETTINGS)
+        warm_up_tracking(grasp)
         state.warmed.add("tracking")
     times, wrenches = load_profile(unit.profile, unit.dt)
     conn.send(("begin", "tracking", unit.time_limit))

@@ -139,6 +139,8 @@ class Solver:
     parameters : the options of the method itself (:class:`Option`); with the chosen
         backend's ``native`` options they are every option the class accepts.
     models : the contact models it supports.
+    compiled : its solves run numba-compiled kernels, which the runner compiles (or loads
+        from numba's disk cache) once before any worker starts (docs/runs.md).
 
     An instance holds ``options`` (every declared option with a value, defaults filled
     in), ``given`` (those the caller gave), ``base_id`` (``formulation:backend``) and
@@ -150,6 +152,7 @@ class Solver:
     backends: ClassVar[dict[str, Backend]] = {}
     parameters: ClassVar[tuple[Option, ...]] = ()
     models: ClassVar[frozenset[str]] = frozenset({"hard", "soft", "frictionless"})
+    compiled: ClassVar[bool] = False
 
     def __init__(self, backend: str | None = None, **options: Any) -> None:
         if backend is not None:

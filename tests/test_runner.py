@@ -204,6 +204,39 @@ def test_plan_narrows_and_widens():
     assert names and all(n.startswith("sphere-") for n in names)
 
 
+def test_the_run_compiles_the_kernels_its_units_need(fakes):
+    """Before any worker starts, a run warms up each compiled solver once (the first
+    settings a unit gives it) and the tracker when a unit tracks; a plan of uncompiled
+    solvers starts no compile process."""
+    grasp = instances.build(planning.TRACKING_INSTANCE)
+    meta = planning.instance_meta(planning.TRACKING_INSTANCE, grasp)
+
+    def unit(kind, solver, settings="default", **extra):
+        return planning.Unit(f"{kind}|{solver}|{settings}", kind, planning.TRACKING_INSTANCE,
+                             solver, settings, meta=meta, **extra)
+
+    units = [unit("solve", "barrier:newton", "low"), unit("solve", "barrier:newton"),
+             unit("solve", "margin:clarabel"), unit("truth", planning.TRUTH_SOLVER, "high"),
+             unit("reference", "lmi-logdet", "high"), unit("solve", STEADY),
+             unit("reference", "barrier", "high"), unit("solve", "barrier:newton-phase1")]
+    assert worker.compile_targets(units) == [("barrier:newton", "low"),
+                                             ("barrier:newton-phase1", "default")]
+    tracking = planning.Unit(planning.tracking_key("w1", 0.05, "predictor"), "tracking",
+                             planning.TRACKING_INSTANCE, profile="w1", dt=0.05,
+                             law="predictor", meta=meta)
+    assert worker.compile_targets([tracking, unit("solve", STEADY)]) == [("tracking", "")]
+    serial = runner.Executor("serial")
+    assert runner.compile_ahead([unit("solve", STEADY)], serial) == []
+    assert runner.compile_ahead(units, runner.Executor("dask", 2, "local:2")) == []
+
+
+def test_a_failed_compile_names_its_last_line(monkeypatch):
+    monkeypatch.setattr(worker, "compile_targets", lambda units: [("barrier:nowhere", "low")])
+    monkeypatch.setattr(runner, "compile_targets", worker.compile_targets)
+    with pytest.raises(RuntimeError, match="nowhere"):
+        runner.compile_ahead([], runner.Executor("serial"))
+
+
 def test_fake_solvers_know_the_warm_up_instances(fakes):
     import fake_solvers
 

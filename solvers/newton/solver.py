@@ -151,6 +151,7 @@ class BarrierNewton(Solver):
     formulation = "barrier"
     backend = "newton"
     backends = {"newton": NEWTON}
+    compiled = True
     parameters = (
         Option("kappa_rel", float, KAPPA_REL, "κ̄ / min fmin, the first barrier level",
                minimum=0.0, exclusive=True),

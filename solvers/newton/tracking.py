@@ -275,16 +275,18 @@ class Tracker:
         own. The test is three attribute reads, the least that keeps the entry safe (its
         argument conversion would read a 2-d array into a 1-d structure)."""
         try:
-            if w.ndim != 1 or len(w) != 6 or (w.dtype is not _FLOAT64 and w.dtype != _FLOAT64):
-                raise ValueError
-            if self._I is None:
-                self._update(self._F, w)
-            else:
-                if w.strides != _CONTIGUOUS:
-                    w = np.ascontiguousarray(w)
-                self.zeta_dt = self._update(self._F, self._I, w)
-        except (AttributeError, TypeError, ValueError):
-            raise ValueError("w must be a float64 array of shape (6,)") from None
+            wrong = w.ndim != 1 or len(w) != 6 or (w.dtype is not _FLOAT64
+                                                   and w.dtype != _FLOAT64)
+        except (AttributeError, TypeError):  # not an array
+            wrong = True
+        if wrong:
+            raise ValueError("w must be a float64 array of shape (6,)")
+        if self._I is None:
+            self._update(self._F, w)
+        else:
+            if w.strides != _CONTIGUOUS:
+                w = np.ascontiguousarray(w)
+            self.zeta_dt = self._update(self._F, self._I, w)
         return self.t
 
     def grad_norm(self) -> float:
