@@ -174,6 +174,19 @@ def _thin_svd(Gs):
     return left, s, right.T.copy()
 
 
+@njit(inline=True)
+def _reflect(X, k, beta_k, x):
+    """x ← H_k x for the k-th Householder reflector of :func:`_full_rank_rows`,
+    H_k = I − β_k v vᵀ with v = X[k:, k] (zero above k); x (m,) is a view, updated in
+    place."""
+    v = 0.0
+    for a in range(k, X.shape[0]):
+        v += X[a, k] * x[a]
+    v *= beta_k
+    for a in range(k, X.shape[0]):
+        x[a] -= v * X[a, k]
+
+
 @njit
 def _full_rank_rows(Gs, ws, scale):
     """The reduction of a scaled G of full rank 6 by a Householder QR with column pivoting
@@ -208,12 +221,7 @@ def _full_rank_rows(Gs, ws, scale):
         X[k, k] -= alpha
         beta[k] = 1.0 / (norm * (norm + abs(X[k, k] + alpha)))
         for j in range(k + 1, 6):
-            v = 0.0
-            for a in range(k, m):
-                v += X[a, k] * X[a, j]
-            v *= beta[k]
-            for a in range(k, m):
-                X[a, j] -= v * X[a, k]
+            _reflect(X, k, beta[k], X[:, j])
     # R⁻¹ (upper triangular), R's strict upper part in X[:6, :6], its diagonal in diag
     Ri = np.zeros((6, 6))
     for j in range(6):
@@ -239,12 +247,7 @@ def _full_rank_rows(Gs, ws, scale):
         Gr[k, k] = 1.0
     for k in range(5, -1, -1):
         for c in range(k, 6):
-            v = 0.0
-            for a in range(k, m):
-                v += X[a, k] * Gr[c, a]
-            v *= beta[k]
-            for a in range(k, m):
-                Gr[c, a] -= v * X[a, k]
+            _reflect(X, k, beta[k], Gr[c])
     return True, Gr, wr, T
 
 

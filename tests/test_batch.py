@@ -79,6 +79,28 @@ def test_batch_and_single_solves_agree():
     assert assert_single_answers(grasps, batch) == {"optimal", "infeasible", "failed"}
 
 
+def test_every_caller_shares_one_compiled_newton_step():
+    """numba compiles a kernel once per argument types, read-only flags and literal
+    constants included, and the Newton step is the costliest to compile: single solves (a
+    Grasp's read-only record), Proposition 3's phase I (a border), the batch (read-only
+    views), the records the two-hard lanes pack for the general loop (writable) and the
+    tracker's flat state all reach kkt_step with the same types."""
+    from gfobench.solvers.newton import step_kernels
+    from gfobench.solvers.newton.tracking import Tracker
+
+    five, over = instances.build("fivefinger"), instances.build("fivefinger-lr2")
+    for grasp in (five, over):
+        get("barrier:newton").solve(grasp)
+    solve_batch([five, over, instances.build("nosecone"), instances.build("twodisk-rest-lr2")])
+    arrays = {name: getattr(five, name)[None] for name, _ in FIELDS}
+    assert solve_arrays(list(five.models), **arrays).status[0] == "optimal"
+    Tracker(five, five.external_wrench).update(1.01 * five.external_wrench)
+    # numba's disk cache of kkt_step: every signature compiled for this source, in this
+    # process or before (a caller loaded from the cache registers none in the dispatcher)
+    index = step_kernels.kkt_step._cache._cache_file._load_index()
+    assert len({key[0] for key in index}) == 1  # (signature, target machine, …)
+
+
 @settings(max_examples=20, deadline=None)
 @given(seed=st.integers(0, 10_000), infeasible=st.floats(0.0, 1.0))
 def test_two_hard_contacts_agree_with_the_single_solver(seed, infeasible):

@@ -24,7 +24,7 @@ from gfobench.problems.contacts import HARD
 from gfobench.problems.cost import phi_at
 from gfobench.problems.grasp import RECORD_FIELDS
 from gfobench.solvers import get
-from gfobench.solvers.newton import kernels, layout_kernels, step_kernels
+from gfobench.solvers.newton import kernels, layout_kernels
 from gfobench.solvers.newton.solver import cost_in_y
 
 SOLVERS = ("barrier:newton", "barrier:newton-phase1")
@@ -417,7 +417,7 @@ def test_the_null_space_step_is_the_schur_step(grasp, kappa_rel):
     assert np.abs(reduced @ dy + basis.T @ g).max() <= 1e-12 * scale
     assert lam2 == pytest.approx(-g @ step, rel=1e-14)
     ok, lam2_schur, _ = kernels.kkt_step(g, np.zeros(r), Hb.copy(), GrT, geo, work, np.zeros(m),
-                                   0.0, 1.0)
+                                         0.0, 1.0)
     assert ok
     if kappa_rel == 1.0:  # no stiff quadratic piece: the Schur step is accurate too
         assert np.allclose(step, work[kernels.W_STEP], rtol=0,
@@ -439,8 +439,9 @@ HARD_GRASPS = st.builds(
 def test_the_borderless_schur_step_is_the_bordered_one(grasp, kappa_rel, c_scale):
     """kkt_step without a border skips the border's (zero) terms, and for hard contacts at
     r = 6 sums S's shares in scalars (step_kernels._hard_schur6): the same ok, λ², Δt and
-    ν to the bit as the general body with the border's terms (step_kernels._kkt_step with
-    ``bordered``), on mixed and all-hard grasps, with and without an equality residual c."""
+    ν to the bit as the general body with the border's terms (kkt_step with the border
+    (b, g_s, h_ss) = (0, 0, 2), whose Δt and ν are the borderless ones), on mixed and
+    all-hard grasps, with and without an equality residual c."""
     geo, GrT, wr, _, _, _ = kernels.prepare(grasp.record, grasp.models)
     m, r = GrT.shape
     t, zero_force = kernels.start_point(geo, GrT, wr)
@@ -452,8 +453,7 @@ def test_the_borderless_schur_step_is_the_bordered_one(grasp, kappa_rel, c_scale
     kernels.barrier_derivatives(t, kappa_rel * grasp.fmin.min(), geo, kernels.make_scratch(),
                                 g, Hb)
     c = c_scale * np.arange(1.0, r + 1.0)
-    expected = step_kernels._kkt_step(g, c, Hb.copy(), GrT, r, True, geo, general,
-                                      np.zeros(m), 0.0, 1.0)
+    expected = kernels.kkt_step(g, c, Hb.copy(), GrT, geo, general, np.zeros(m), 0.0, 2.0)
     got = kernels.kkt_step(g, c, Hb.copy(), GrT, geo, work, np.zeros(m), 0.0, 1.0)
     assert got[0] == expected[0]
     assert np.array_equal(got[1:], expected[1:], equal_nan=True)

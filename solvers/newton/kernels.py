@@ -441,8 +441,8 @@ def kappa_sensitivity(t, kappa, geo, GrT):
     barrier_derivatives(t, kappa, geo, scr, work[W_GRAD], work[W_HESS])
     dg = np.zeros(m)
     kappa_gradient(t, kappa, geo, scr, dg)
-    ok, _, _ = kkt_step(dg, np.zeros(GrT.shape[1]), work[W_HESS], GrT, geo, work, np.zeros(m), 0.0,
-                        1.0)
+    ok, _, _ = kkt_step(dg, np.zeros(GrT.shape[1]), work[W_HESS], GrT, geo, work, np.zeros(m),
+                        0.0, 1.0)
     return ok, work[W_STEP].copy()
 
 

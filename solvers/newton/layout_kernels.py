@@ -174,11 +174,31 @@ def work_from(buffer, n, m):
 
 @njit
 def contact_geometry(models, normals, mu, fmin, fmax, weights, torsion):
-    """The ``geo`` tuple of a grasp (see the module docstring)."""
-    offsets = equilibrium.contact_offsets(models)
-    alpha = friction_alpha(mu)
-    e = torsion / mu
-    return (models, offsets, normals, alpha, fmin, fmax, e, weights)
+    """The ``geo`` tuple of a grasp (see the module docstring).
+
+    Its arrays are fresh and writable (one int buffer of 2 n + 1, one float buffer of
+    10 n), as the tracker's flat state's views are, whether the caller's record and models
+    are a Grasp's read-only ones or a batch's writable ones: numba compiles a kernel once
+    per argument types, read-only flags included, so every kernel that takes geo (the
+    Newton step above all, ≈ 80 s to compile) is compiled once for all callers."""
+    n = models.shape[0]
+    ints = np.empty(2 * n + 1, dtype=np.int64)
+    own_models, offsets = ints[:n], ints[n:]
+    own_models[:] = models
+    offsets[:] = equilibrium.contact_offsets(models)
+    buffer = np.empty(10 * n)
+    own_normals = buffer[:3 * n].reshape((n, 3))
+    own_weights = buffer[3 * n:6 * n].reshape((n, 3))
+    own_fmin, own_fmax = buffer[6 * n:7 * n], buffer[7 * n:8 * n]
+    alpha, e = buffer[8 * n:9 * n], buffer[9 * n:]
+    own_normals[:] = normals
+    own_weights[:] = weights
+    own_fmin[:] = fmin
+    own_fmax[:] = fmax
+    for i in range(n):
+        alpha[i] = friction_alpha(mu[i])
+        e[i] = torsion[i] / mu[i]
+    return (own_models, offsets, own_normals, alpha, own_fmin, own_fmax, e, own_weights)
 
 
 @njit(inline=True)

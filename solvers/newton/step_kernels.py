@@ -434,36 +434,36 @@ def kkt_step(g, c, Hb, GrT, geo, work, b, gs, hss):
     Solves ``H Δt + b Δs + Grᵀν = −g``, ``bᵀΔt + h_ss Δs = −g_s``, ``Gr Δt = −c`` for Δt
     (written into ``work``'s d), ν (``work``'s v3) and Δs, with H the block-diagonal
     Hessian ``Hb`` (overwritten by its Cholesky factors), b (m,) the border and g_s, h_ss
-    its scalars; without a border pass b = 0, g_s = 0, h_ss = 1 (then Δs = 0). The Schur
-    complement of a V_κ whose quadratic pieces are active is badly conditioned (block
-    curvatures 3/κ⁴ beside O(1)), so while the step's slope −gᵀΔt and its quadratic form
-    ΔtᵀHΔt (equal in exact arithmetic) disagree, the solution is refined against the
-    residual of the full system (same factors, at most REFINEMENTS times), and Δt is
-    finally projected exactly onto {Gr Δt = −c}. Without a border (g_s = 0, b = 0: Newton
-    on V) the border's terms, exact zeros, are skipped (a run-time test): the general
-    body's results to the bit. (A literal r = 6 in the whole body, unrolled by the
-    compiler, was 1.37–1.54× faster per step but doubled the kernels' cold compile:
-    docs/newton.md. The literal r = 6 is kept in two small loops instead: the passes over
-    Gr, :func:`gr_times` and :func:`grt_times`, and the hard blocks' shares of S,
-    :func:`_hard_schur6` — the same sums in the same order.)
+    its scalars. Without a border — (b, g_s, h_ss) = (0, 0, 1), Newton on V: every caller
+    but phase I — the border's terms, exact zeros, are skipped (a run-time test), which
+    gives the bordered body's results to the bit (a test pins it with the border
+    (0, 0, 2), which has the same Δt and ν). The Schur complement of a V_κ whose quadratic
+    pieces are active is badly conditioned (block curvatures 3/κ⁴ beside O(1)), so while
+    the step's slope −gᵀΔt and its quadratic form ΔtᵀHΔt (equal in exact arithmetic)
+    disagree, the solution is refined against the residual of the full system (same
+    factors, at most REFINEMENTS times), and Δt is finally projected exactly onto
+    {Gr Δt = −c}. (A literal r = 6 in the whole body, unrolled by the compiler, was
+    1.37–1.54× faster per step but doubled the kernels' cold compile: docs/newton.md. The
+    literal r = 6 is kept in two small loops instead: the passes over Gr, :func:`gr_times`
+    and :func:`grt_times`, and the hard blocks' shares of S, :func:`_hard_schur6` — the
+    same sums in the same order.)
+
+    It is the costliest kernel to compile (≈ 80 s on one core), and numba compiles it once
+    per argument types: every caller passes geo with the same types
+    (:func:`.layout_kernels.contact_geometry`) and no literal constant, so it is compiled
+    once.
 
     Returns
     -------
     (ok, λ², Δs): ok False when a factor fails; λ² = −(gᵀΔt + g_s Δs), the squared Newton
     decrement when c = 0 (the step's directional derivative, which the line search uses).
     """
-    bordered = gs != 0.0
+    bordered = gs != 0.0 or hss != 1.0
     for a in range(b.shape[0]):
         if b[a] != 0.0:
             bordered = True
             break
-    return _kkt_step(g, c, Hb, GrT, GrT.shape[1], bordered, geo, work, b, gs, hss)
-
-
-@njit(inline=True)
-def _kkt_step(g, c, Hb, GrT, r, bordered, geo, work, b, gs, hss):
-    """:func:`kkt_step`'s body for r = GrT.shape[1], with the border's terms or without
-    (``bordered``; b = 0 and g_s = 0 when False)."""
+    r = GrT.shape[1]
     models, offsets = geo[GEO_MODELS], geo[GEO_OFFSETS]
     d_out, Sr, grb, nu = work[W_STEP], work[W_SCHUR], work[W_RHS], work[W_NU]
     z2, Y, yb = work[W_BLOCK], work[W_Y], work[W_YB]
