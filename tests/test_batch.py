@@ -84,7 +84,8 @@ def test_every_caller_shares_one_compiled_newton_step():
     constants included, and the Newton step is the costliest to compile: single solves (a
     Grasp's read-only record), Proposition 3's phase I (a border), the batch (read-only
     views), the records the two-hard lanes pack for the general loop (writable) and the
-    tracker's flat state all reach kkt_step with the same types."""
+    tracker's flat state all reach kkt_step with the same types, and every batch kernel
+    hands the general loop read-only records."""
     from gfobench.solvers.newton import step_kernels
     from gfobench.solvers.newton.tracking import Tracker
 
@@ -97,8 +98,9 @@ def test_every_caller_shares_one_compiled_newton_step():
     Tracker(five, five.external_wrench).update(1.01 * five.external_wrench)
     # numba's disk cache of kkt_step: every signature compiled for this source, in this
     # process or before (a caller loaded from the cache registers none in the dispatcher)
-    index = step_kernels.kkt_step._cache._cache_file._load_index()
-    assert len({key[0] for key in index}) == 1  # (signature, target machine, …)
+    for kernel in (step_kernels.kkt_step, batch_kernels.finish):
+        index = kernel._cache._cache_file._load_index()
+        assert len({key[0] for key in index}) == 1, kernel  # (signature, target, …)
 
 
 @settings(max_examples=20, deadline=None)
@@ -150,7 +152,10 @@ def test_hard_lanes_agree_with_the_general_loop():
 
 
 def general(records, models, level):
-    """The general compiled loop on ``records`` at accuracy ``level`` (default options)."""
+    """The general compiled loop on ``records`` at accuracy ``level`` (default options),
+    read-only as every batch's records (the loop's one compiled specialization)."""
+    records = records.view()
+    records.setflags(write=False)
     return batch_kernels.solve_all(records, models, 1e-2, SETTINGS_EPS[level], 10.0, 4, 200,
                                    10.0, GRID_STEPS, BOX_FLOOR,
                                    max(1e-6, 10.0 * SETTINGS_TOL[level]), BORDER_GAP)

@@ -146,7 +146,7 @@ def solve_arrays(models, positions, normals, mu, fmin, fmax, weights, torsion, r
                              f"n = {n}), not {array.shape}")
         arrays.append(array)
     kernel = kernel_for(models)
-    if kernel is lane_kernels.solve_two_hard:
+    if kernel is solve_two_hard:
         return _run(kernel, arrays, models, settings, options)
     records = batch_kernels.pack_records(*arrays, np.arange(N))
     return _run(kernel, [records], models, settings, options)
@@ -158,7 +158,7 @@ def _solve_records(models: np.ndarray, records: np.ndarray, settings: str,
     two-hard-contact lanes take the struct of arrays: the records' fields, copied
     contiguous)."""
     kernel = kernel_for(models)
-    if kernel is lane_kernels.solve_two_hard:
+    if kernel is solve_two_hard:
         fields = split_records(records, models.shape[0]).values()
         return _run(kernel, [np.ascontiguousarray(v) for v in fields], models, settings,
                     options)
@@ -181,13 +181,40 @@ def _run(kernel, data: list[np.ndarray], models: np.ndarray, settings: str,
                        iterations=steps)
 
 
+def solve_two_hard(positions, normals, mu, fmin, fmax, weights, torsion, reference_point,
+                   wrench, models, kappa_rel, *general):
+    """:func:`.batch_kernels.solve_all` for two hard contacts, from the struct of arrays
+    (the read-only fields of :func:`.batch_kernels.pack_records`, N grasps; the other
+    arguments and the returns as in solve_all): the SIMD lanes
+    (:func:`.lane_kernels.two_hard`), then the general loop
+    (:func:`.batch_kernels.finish`) on the grasps they leave, whose records alone are
+    packed — read-only, as every batch's records are, so that the loop is the one compiled
+    specialization of :func:`_run`'s other kernels."""
+    N = mu.shape[0]
+    codes = np.empty(N, dtype=np.int64)
+    forces = np.empty((N, 6))
+    values = np.empty(N)
+    steps = np.empty(N, dtype=np.int64)
+    lane_kernels.two_hard(positions, normals, mu, fmin, fmax, weights, reference_point, wrench,
+                          kappa_rel, codes, forces, values, steps)
+    rows = np.flatnonzero(codes == batch_kernels.UNDECIDED)
+    if rows.shape[0]:
+        records = _read_only(batch_kernels.pack_records(
+            positions, normals, mu, fmin, fmax, weights, torsion, reference_point, wrench,
+            rows), float)
+        left = codes[rows], forces[rows], values[rows], steps[rows]
+        batch_kernels.finish(records, models, kappa_rel, *general, *left)
+        codes[rows], forces[rows], values[rows], steps[rows] = left
+    return codes, forces, values, steps
+
+
 def kernel_for(models: np.ndarray):
     """The batch kernel for grasps with ``models`` ((n,) int codes): the lane kernel of two
-    hard contacts (:mod:`.lane_kernels`), of n ≥ 3 hard contacts
+    hard contacts (:func:`solve_two_hard`, :mod:`.lane_kernels`), of n ≥ 3 hard contacts
     (:mod:`.hard_lane_kernels`; both finish the lanes they leave by the general loop), or
     the general compiled loop (:func:`.batch_kernels.solve_all`)."""
     if np.array_equal(models, TWO_HARD):
-        return lane_kernels.solve_two_hard
+        return solve_two_hard
     if models.shape[0] >= 3 and np.all(models == HARD):
         return hard_lane_kernels.solve_hard
     return batch_kernels.solve_all

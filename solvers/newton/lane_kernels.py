@@ -191,7 +191,7 @@ def two_hard(positions, normals, mu, fmin, fmax, weights, reference_point, wrenc
 
     Parameters
     ----------
-    positions … wrench : the grasps' fields (:func:`solve_two_hard`; SI units);
+    positions … wrench : the grasps' fields (:func:`.batch.solve_two_hard`; SI units);
     kappa_rel : κ̄ / min fmin.
     codes (N,), forces (N, 6), values (N,), steps (N,) : out; a decided lane gets OPTIMAL
     (its forces [N], V_0 and Newton steps) or INFEASIBLE (NaN forces and V; as its steps
@@ -244,7 +244,7 @@ def two_hard(positions, normals, mu, fmin, fmax, weights, reference_point, wrenc
 def _setup(positions, normals, mu, fmin, fmax, weights, reference_point, wrench, k, X, l,
            kappa_rel):
     """Lane l's data (the rows of :data:`ROWS`) from grasp k of the struct of arrays (the
-    fields of :func:`solve_two_hard`, read in place: no record is packed); returns
+    fields of :func:`.batch.solve_two_hard`, read in place: no record is packed); returns
     whether the lane can be decided here (:func:`setup_geometry`)."""
     for i in range(2):
         for c in range(3):
@@ -310,36 +310,3 @@ def _finish(y, X, l, moved, k, codes, forces, values, steps):
     for c in range(3):
         forces[k, c] = X[(A + c) * BLOCK + l] + y * X[(E + c) * BLOCK + l]
         forces[k, 3 + c] = X[(A + 3 + c) * BLOCK + l] - y * X[(E + c) * BLOCK + l]
-
-
-@njit
-def solve_two_hard(positions, normals, mu, fmin, fmax, weights, torsion, reference_point,
-                   wrench, models, kappa_rel, eps, m_factor, max_reductions, max_iter,
-                   safety, grid_steps, box_floor, threshold_rel, gap_rel):
-    """:func:`.batch_kernels.solve_all` for two hard contacts, from the struct of arrays
-    (the fields of :func:`.batch_kernels.pack_records`, N grasps): :func:`two_hard`, then
-    the general loop on the lanes it left, whose records alone are packed (the other
-    arguments and the returns as in solve_all)."""
-    N = mu.shape[0]
-    codes = np.empty(N, dtype=np.int64)
-    forces = np.empty((N, 6))
-    values = np.empty(N)
-    steps = np.empty(N, dtype=np.int64)
-    two_hard(positions, normals, mu, fmin, fmax, weights, reference_point, wrench, kappa_rel,
-             codes, forces, values, steps)
-    rows = np.flatnonzero(codes == batch_kernels.UNDECIDED)
-    if rows.shape[0]:
-        records = batch_kernels.pack_records(positions, normals, mu, fmin, fmax, weights,
-                                             torsion, reference_point, wrench, rows)
-        left = np.full(rows.shape[0], batch_kernels.UNDECIDED)
-        left_forces = np.empty((rows.shape[0], 6))
-        left_values = np.empty(rows.shape[0])
-        left_steps = np.empty(rows.shape[0], dtype=np.int64)
-        batch_kernels.finish(records, models, kappa_rel, eps, m_factor, max_reductions,
-                             max_iter, safety, grid_steps, box_floor, threshold_rel, gap_rel,
-                             left, left_forces, left_values, left_steps)
-        for j in range(rows.shape[0]):
-            k = rows[j]
-            codes[k], values[k], steps[k] = left[j], left_values[j], left_steps[j]
-            forces[k, :] = left_forces[j]
-    return codes, forces, values, steps
