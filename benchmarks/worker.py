@@ -117,7 +117,9 @@ def compile_targets(units: Sequence[Unit]) -> list[tuple[str, str]]:
                 settings.setdefault(spec, unit.settings)
     targets = [(spec, setting) for spec, setting in settings.items()
                if installed(spec) and solver_class(spec).compiled]
-    return targets + [("tracking", "")] * any(unit.kind == "tracking" for unit in units)
+    if any(unit.kind == "tracking" for unit in units):
+        targets.append(("tracking", ""))
+    return targets
 
 
 def compile_kernels(targets: Sequence[tuple[str, str]]) -> None:

@@ -83,9 +83,9 @@ def test_every_caller_shares_one_compiled_newton_step():
     """numba compiles a kernel once per argument types, read-only flags and literal
     constants included, and the Newton step is the costliest to compile: single solves (a
     Grasp's read-only record), Proposition 3's phase I (a border), the batch (read-only
-    views), the records the two-hard lanes pack for the general loop (writable) and the
-    tracker's flat state all reach kkt_step with the same types, and every batch kernel
-    hands the general loop read-only records."""
+    views), the records the two-hard batch packs for the general loop and the tracker's
+    flat state all reach kkt_step with the same types, and every batch kernel hands the
+    general loop (finish) read-only records."""
     from gfobench.solvers.newton import step_kernels
     from gfobench.solvers.newton.tracking import Tracker
 
@@ -96,7 +96,7 @@ def test_every_caller_shares_one_compiled_newton_step():
     arrays = {name: getattr(five, name)[None] for name, _ in FIELDS}
     assert solve_arrays(list(five.models), **arrays).status[0] == "optimal"
     Tracker(five, five.external_wrench).update(1.01 * five.external_wrench)
-    # numba's disk cache of kkt_step: every signature compiled for this source, in this
+    # numba's disk cache of each kernel: every signature compiled for this source, in this
     # process or before (a caller loaded from the cache registers none in the dispatcher)
     for kernel in (step_kernels.kkt_step, batch_kernels.finish):
         index = kernel._cache._cache_file._load_index()

@@ -231,8 +231,7 @@ def test_the_run_compiles_the_kernels_its_units_need(fakes):
 
 
 def test_a_failed_compile_names_its_last_line(monkeypatch):
-    monkeypatch.setattr(worker, "compile_targets", lambda units: [("barrier:nowhere", "low")])
-    monkeypatch.setattr(runner, "compile_targets", worker.compile_targets)
+    monkeypatch.setattr(runner, "compile_targets", lambda units: [("barrier:nowhere", "low")])
     with pytest.raises(RuntimeError, match="nowhere"):
         runner.compile_ahead([], runner.Executor("serial"))
 

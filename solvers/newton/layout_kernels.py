@@ -180,7 +180,7 @@ def contact_geometry(models, normals, mu, fmin, fmax, weights, torsion):
     10 n), as the tracker's flat state's views are, whether the caller's record and models
     are a Grasp's read-only ones or a batch's writable ones: numba compiles a kernel once
     per argument types, read-only flags included, so every kernel that takes geo (the
-    Newton step above all, ≈ 80 s to compile) is compiled once for all callers."""
+    Newton step above all, the costliest to compile) is compiled once for all callers."""
     n = models.shape[0]
     ints = np.empty(2 * n + 1, dtype=np.int64)
     own_models, offsets = ints[:n], ints[n:]

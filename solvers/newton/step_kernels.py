@@ -448,8 +448,8 @@ def kkt_step(g, c, Hb, GrT, geo, work, b, gs, hss):
     and :func:`grt_times`, and the hard blocks' shares of S, :func:`_hard_schur6` — the
     same sums in the same order.)
 
-    It is the costliest kernel to compile (≈ 80 s on one core), and numba compiles it once
-    per argument types: every caller passes geo with the same types
+    It is the costliest kernel to compile (38 s of CPU from an empty cache, docs/newton.md),
+    and numba compiles it once per argument types: every caller passes geo with the same types
     (:func:`.layout_kernels.contact_geometry`) and no literal constant, so it is compiled
     once.
 
