@@ -233,23 +233,38 @@ def test_compiled_and_plain_numpy_batches_agree():
 VECTORIZED = """
 import re
 import numpy as np
-from gfobench.solvers.newton import lane_kernels
+from gfobench.solvers.newton import hard_lane_kernels as H, lane_kernels
 X = np.ones(lane_kernels.ROWS * lane_kernels.BLOCK)
 S = np.ones(lane_kernels.STATE * lane_kernels.BLOCK)
-for kernel in (lane_kernels._bisect, lane_kernels._newton):
-    kernel(X, S, S.copy(), lane_kernels.BLOCK)
+lane_kernels._bisect(X, S, S.copy(), lane_kernels.BLOCK)
+lane_kernels._newton(X, S, S.copy(), lane_kernels.BLOCK)
+n, B = 3, H.BLOCK
+rows = lambda k: np.ones(k * B)
+H._derivatives(rows(3 * n), rows(3 * n), rows(3 * n), rows(n), rows(n), rows(n), rows(1), n,
+               B, rows(6 * n), rows(3 * n), rows(1), np.ones(B, dtype=np.bool_))
+H._direction(rows(3 * n), rows(6 * n), rows(3 * n), rows(6), n, B, rows(3 * n))
+H._solve(rows(H.PACKED), rows(6), B)
+for kernel in (lane_kernels._bisect, lane_kernels._newton, H._derivatives, H._direction,
+               H._solve):
     asm = kernel.inspect_asm(kernel.signatures[0])
-    print(kernel.__name__, len(re.findall(r"\\bv?sqrtpd\\b", asm)))
+    print(kernel.__module__.rsplit(".", 1)[1] + "." + kernel.__name__,
+          len(re.findall(r"\\bv?sqrtpd\\b", asm)), len(re.findall(r"\\bv?mulpd\\b", asm)))
 """
 
 
 @pytest.mark.skipif(platform.machine() not in ("x86_64", "AMD64"), reason="x86 assembly")
 def test_the_lane_loops_compile_to_packed_arithmetic(tmp_path):
     """LLVM vectorizes the lane loops: their machine code takes square roots of packed
-    doubles (sqrtpd), which scalar code never does (a fresh cache: numba shows no
-    assembly of cached code)."""
+    doubles (sqrtpd), which scalar code never does, or, where a loop takes no root,
+    multiplies packed doubles (mulpd). The n-hard lanes' derivative loop, direction and
+    6×6 solve had neither while their indices were signed (hard_lane_kernels._lane). A
+    fresh cache: numba shows no assembly of cached code."""
     env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path), NUMBA_DISABLE_JIT="0")
     done = subprocess.run([sys.executable, "-c", VECTORIZED], env=env, capture_output=True,
                           text=True, check=True)
-    packed = dict(line.split() for line in done.stdout.strip().splitlines())
-    assert int(packed["_bisect"]) > 0 and int(packed["_newton"]) > 0
+    packed = {name: (int(roots), int(products)) for name, roots, products in
+              (line.split() for line in done.stdout.strip().splitlines())}
+    assert packed["lane_kernels._bisect"][0] > 0 and packed["lane_kernels._newton"][0] > 0
+    assert packed["hard_lane_kernels._derivatives"][0] > 0
+    assert packed["hard_lane_kernels._direction"][1] > 0
+    assert packed["hard_lane_kernels._solve"][1] > 0

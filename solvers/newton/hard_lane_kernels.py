@@ -2,9 +2,10 @@
 of :data:`BLOCK` grasps with the same n, every lane through the same fixed schedule of
 Newton steps, the loops over the lanes innermost. A lane array "(rows, BLOCK)" is flat,
 row-major: entry (row, l) at row · BLOCK + l (rows a constant apart, so that LLVM can
-vectorize a lane loop that reads and writes several rows). LLVM vectorizes the loops of
-the line search's values, the Schur complement, its right side and the residual; the
-loop of the derivatives and the inverse blocks, and the 6×6 factorizations, stay scalar.
+vectorize a lane loop that reads and writes several rows), indexed by the unsigned
+:func:`_lane`. LLVM vectorizes every lane loop but the 6×6 factorization's (the
+derivatives and inverse blocks, the Schur complement and its solve, the line search's
+values, the residual, the direction): 4 lanes per AVX2 instruction.
 
 Per lane, the procedure of a single ``barrier:newton`` solve on the equilibrium set
 {G t + w = 0}, G = [Σ p_i; Σ (c_i − r) × p_i]:
@@ -62,17 +63,26 @@ PACKED = 21
 
 
 @njit(inline=True)
+def _lane(row, l):
+    """The index of entry (row, l) of a lane array, unsigned: numba wraps a signed index
+    that may be negative (a select on every computed index), which hides a store's
+    stride from LLVM's dependence analysis and keeps the loop scalar ("unsafe indirect
+    dependence"); an unsigned index is used as it is."""
+    return np.uint64(row * BLOCK + l)
+
+
+@njit(inline=True)
 def _get(A, row, l):
     """Rows row … row + 2 of lane l of a lane array A (a contact's 3-vector)."""
-    return A[row * BLOCK + l], A[(row + 1) * BLOCK + l], A[(row + 2) * BLOCK + l]
+    return A[_lane(row, l)], A[_lane(row + 1, l)], A[_lane(row + 2, l)]
 
 
 @njit(inline=True)
 def _put(A, row, l, x0, x1, x2):
     """Rows row … row + 2 of lane l of A ← (x0, x1, x2)."""
-    A[row * BLOCK + l] = x0
-    A[(row + 1) * BLOCK + l] = x1
-    A[(row + 2) * BLOCK + l] = x2
+    A[_lane(row, l)] = x0
+    A[_lane(row + 1, l)] = x1
+    A[_lane(row + 2, l)] = x2
 
 
 @njit(inline=True)
@@ -113,11 +123,11 @@ def _block(T, NR, WT, AL, F0, F1, K, i, l):
     p0, p1, p2 = _get(T, 3 * i, l)
     n0, n1, n2 = _get(NR, 3 * i, l)
     w0, w1, w2 = _get(WT, 3 * i, l)
-    alpha = AL[i * BLOCK + l]
+    alpha = AL[_lane(i, l)]
     r = np.sqrt(p0 * p0 + p1 * p1 + p2 * p2)
     u0, u1, u2 = p0 / r, p1 / r, p2 / r
-    s0, s1, s2 = hard_rows(r, p0 * n0 + p1 * n1 + p2 * n2, alpha, F0[i * BLOCK + l],
-                           F1[i * BLOCK + l])
+    s0, s1, s2 = hard_rows(r, p0 * n0 + p1 * n1 + p2 * n2, alpha, F0[_lane(i, l)],
+                           F1[_lane(i, l)])
     f0, a0, h0 = phi_inline(s0, K[l])
     f1, a1, h1 = phi_inline(s1, K[l])
     f2, a2, h2 = phi_inline(s2, K[l])
@@ -155,28 +165,23 @@ def _block(T, NR, WT, AL, F0, F1, K, i, l):
 
 
 @njit
-def _derivatives(T, NR, WT, AL, F0, F1, K, n, size, M, V, ok):
-    """Per lane at t (T), into the rows of M (9 n + 2): the inverse Hessian blocks (6 n),
-    the gradient (3 n), V_K and the blocks' least relative pivot; V_K also into V, and
-    ok[l] cleared where that pivot is below PIVOT_REL or not a number (p_i = 0)."""
-    v_row = 9 * n * BLOCK
-    least_row = v_row + BLOCK
+def _derivatives(T, NR, WT, AL, F0, F1, K, n, size, M, GR, V, ok):
+    """Per lane at t (T): the inverse Hessian blocks into M (6 n rows), the gradient into
+    GR (3 n), V_K into V, and ok[l] cleared where a block's relative pivot is below
+    PIVOT_REL or not a number (p_i = 0). Each output has an array of its own: a lane
+    loop that reads and writes rows of one array a run-time distance apart is not
+    vectorized."""
     for l in range(size):
-        M[v_row + l] = 0.0
-        M[least_row + l] = np.inf
+        V[l] = 0.0
     for i in range(n):
         for l in range(size):
             v, g0, g1, g2, m0, m1, m2, m3, m4, m5, pivot = _block(T, NR, WT, AL, F0, F1, K,
                                                                   i, l)
-            M[v_row + l] += v
-            _put(M, 6 * n + 3 * i, l, g0, g1, g2)
+            V[l] += v
+            _put(GR, 3 * i, l, g0, g1, g2)
             _put(M, 6 * i, l, m0, m1, m2)
             _put(M, 6 * i + 3, l, m3, m4, m5)
-            least = M[least_row + l]
-            M[least_row + l] = pivot if pivot < least else least
-    for l in range(size):
-        V[l] = M[v_row + l]
-        ok[l] = ok[l] and M[least_row + l] > PIVOT_REL
+            ok[l] = ok[l] & (pivot > PIVOT_REL)
 
 
 @njit
@@ -188,10 +193,9 @@ def _schur(C, M, n, size, S):
         S[a] = 0.0
     for i in range(n):
         for l in range(size):
-            c = C[3 * i * BLOCK + l], C[(3 * i + 1) * BLOCK + l], C[(3 * i + 2) * BLOCK + l]
-            r = 6 * i * BLOCK + l
-            m00, m10, m20 = M[r], M[r + BLOCK], M[r + 2 * BLOCK]
-            m11, m21, m22 = M[r + 3 * BLOCK], M[r + 4 * BLOCK], M[r + 5 * BLOCK]
+            c = _get(C, 3 * i, l)
+            m00, m10, m20 = _get(M, 6 * i, l)
+            m11, m21, m22 = _get(M, 6 * i + 3, l)
             # P = [c]× M, column by column;  S_ττ = [c]× Pᵀ, column j = c × P[j, :]
             p00, p10, p20 = _cross(c, (m00, m10, m20))
             p01, p11, p21 = _cross(c, (m10, m11, m21))
@@ -199,27 +203,27 @@ def _schur(C, M, n, size, S):
             q00, q10, q20 = _cross(c, (p00, p01, p02))
             _, q11, q21 = _cross(c, (p10, p11, p12))
             _, _, q22 = _cross(c, (p20, p21, p22))
-            S[l] += m00
-            S[BLOCK + l] += m10
-            S[2 * BLOCK + l] += m11
-            S[3 * BLOCK + l] += m20
-            S[4 * BLOCK + l] += m21
-            S[5 * BLOCK + l] += m22
-            S[6 * BLOCK + l] += p00
-            S[7 * BLOCK + l] += p01
-            S[8 * BLOCK + l] += p02
-            S[9 * BLOCK + l] += q00
-            S[10 * BLOCK + l] += p10
-            S[11 * BLOCK + l] += p11
-            S[12 * BLOCK + l] += p12
-            S[13 * BLOCK + l] += q10
-            S[14 * BLOCK + l] += q11
-            S[15 * BLOCK + l] += p20
-            S[16 * BLOCK + l] += p21
-            S[17 * BLOCK + l] += p22
-            S[18 * BLOCK + l] += q20
-            S[19 * BLOCK + l] += q21
-            S[20 * BLOCK + l] += q22
+            S[_lane(0, l)] += m00
+            S[_lane(1, l)] += m10
+            S[_lane(2, l)] += m11
+            S[_lane(3, l)] += m20
+            S[_lane(4, l)] += m21
+            S[_lane(5, l)] += m22
+            S[_lane(6, l)] += p00
+            S[_lane(7, l)] += p01
+            S[_lane(8, l)] += p02
+            S[_lane(9, l)] += q00
+            S[_lane(10, l)] += p10
+            S[_lane(11, l)] += p11
+            S[_lane(12, l)] += p12
+            S[_lane(13, l)] += q10
+            S[_lane(14, l)] += q11
+            S[_lane(15, l)] += p20
+            S[_lane(16, l)] += p21
+            S[_lane(17, l)] += p22
+            S[_lane(18, l)] += q20
+            S[_lane(19, l)] += q21
+            S[_lane(20, l)] += q22
 
 
 @njit
@@ -229,20 +233,20 @@ def _cholesky(S, size, ok):
     for l in range(size):
         big = 0.0
         for a in range(6):
-            d = S[(a * (a + 1) // 2 + a) * BLOCK + l]
+            d = S[_lane(a * (a + 1) // 2 + a, l)]
             big = d if d > big else big
         for a in range(6):
             ra = a * (a + 1) // 2
             for b in range(a + 1):
                 rb = b * (b + 1) // 2
-                s = S[(ra + b) * BLOCK + l]
+                s = S[_lane(ra + b, l)]
                 for k in range(b):
-                    s -= S[(ra + k) * BLOCK + l] * S[(rb + k) * BLOCK + l]
+                    s -= S[_lane(ra + k, l)] * S[_lane(rb + k, l)]
                 if b < a:
-                    S[(ra + b) * BLOCK + l] = s / S[(rb + b) * BLOCK + l]
+                    S[_lane(ra + b, l)] = s / S[_lane(rb + b, l)]
                 else:
                     ok[l] = ok[l] and s > PIVOT_REL * big
-                    S[(ra + a) * BLOCK + l] = np.sqrt(s if s > 0.0 else 1.0)
+                    S[_lane(ra + a, l)] = np.sqrt(s if s > 0.0 else 1.0)
 
 
 @njit
@@ -251,15 +255,15 @@ def _solve(S, R, size):
     for l in range(size):
         for a in range(6):
             ra = a * (a + 1) // 2
-            s = R[a * BLOCK + l]
+            s = R[_lane(a, l)]
             for k in range(a):
-                s -= S[(ra + k) * BLOCK + l] * R[k * BLOCK + l]
-            R[a * BLOCK + l] = s / S[(ra + a) * BLOCK + l]
+                s -= S[_lane(ra + k, l)] * R[_lane(k, l)]
+            R[_lane(a, l)] = s / S[_lane(ra + a, l)]
         for a in range(5, -1, -1):
-            s = R[a * BLOCK + l]
+            s = R[_lane(a, l)]
             for k in range(a + 1, 6):
-                s -= S[(k * (k + 1) // 2 + a) * BLOCK + l] * R[k * BLOCK + l]
-            R[a * BLOCK + l] = s / S[(a * (a + 1) // 2 + a) * BLOCK + l]
+                s -= S[_lane(k * (k + 1) // 2 + a, l)] * R[_lane(k, l)]
+            R[_lane(a, l)] = s / S[_lane(a * (a + 1) // 2 + a, l)]
 
 
 @njit
@@ -278,12 +282,12 @@ def _residual(T, C, WR, n, size, R):
 
 
 @njit
-def _rhs(C, M, n, size, R):
+def _rhs(C, M, GR, n, size, R):
     """R ← R − Σ_i G_i M_i g_i (the Schur system's right side; R holds G t + w, the
-    gradient g_i is in rows 6 n + 3 i … of M)."""
+    gradient g_i is in rows 3 i … 3 i + 2 of GR)."""
     for i in range(n):
         for l in range(size):
-            g0, g1, g2 = _get(M, 6 * n + 3 * i, l)
+            g0, g1, g2 = _get(GR, 3 * i, l)
             h = _times(M, i, l, g0, g1, g2)
             m0, m1, m2 = _cross(_get(C, 3 * i, l), h)
             f0, f1, f2 = _get(R, 0, l)
@@ -293,12 +297,12 @@ def _rhs(C, M, n, size, R):
 
 
 @njit
-def _direction(C, M, NU, n, size, D):
+def _direction(C, M, GR, NU, n, size, D):
     """D (3 n, BLOCK) ← Δt_i = −M_i (g_i + G_iᵀ ν), G_iᵀ ν = ν_f + ν_τ × c_i."""
     for i in range(n):
         for l in range(size):
             x0, x1, x2 = _cross(_get(NU, 3, l), _get(C, 3 * i, l))
-            g0, g1, g2 = _get(M, 6 * n + 3 * i, l)
+            g0, g1, g2 = _get(GR, 3 * i, l)
             v0, v1, v2 = _get(NU, 0, l)
             h0, h1, h2 = _times(M, i, l, g0 + v0 + x0, g1 + v1 + x1, g2 + v2 + x2)
             _put(D, 3 * i, l, -h0, -h1, -h2)
@@ -312,10 +316,10 @@ def _values(T, D, alpha, NR, WT, AL, F0, F1, K, n, size, V, top):
         top[l] = -np.inf
     for i in range(n):
         for l in range(size):
-            x, y, z = 3 * i * BLOCK + l, (3 * i + 1) * BLOCK + l, (3 * i + 2) * BLOCK + l
+            x, y, z = _lane(3 * i, l), _lane(3 * i + 1, l), _lane(3 * i + 2, l)
             v, s = _value(T[x] + alpha * D[x], T[y] + alpha * D[y], T[z] + alpha * D[z],
-                          NR[x], NR[y], NR[z], AL[i * BLOCK + l], F0[i * BLOCK + l],
-                          F1[i * BLOCK + l], WT[x], WT[y], WT[z], K[l])
+                          NR[x], NR[y], NR[z], AL[_lane(i, l)], F0[_lane(i, l)],
+                          F1[_lane(i, l)], WT[x], WT[y], WT[z], K[l])
             V[l] += v
             top[l] = s if s > top[l] else top[l]
 
@@ -325,7 +329,7 @@ def _move(T, D, alpha, n, size):
     """t ← t + α Δt per lane (α (BLOCK,))."""
     for c in range(3 * n):
         for l in range(size):
-            T[c * BLOCK + l] += alpha[l] * D[c * BLOCK + l]
+            T[_lane(c, l)] += alpha[l] * D[_lane(c, l)]
 
 
 @njit
@@ -335,7 +339,7 @@ def _length(D, alpha, n, size, out):
         out[l] = 0.0
     for c in range(3 * n):
         for l in range(size):
-            x = abs(alpha[l] * D[c * BLOCK + l])
+            x = abs(alpha[l] * D[_lane(c, l)])
             out[l] = x if x > out[l] else out[l]
 
 
@@ -354,23 +358,23 @@ def _project(T, C, WR, LG, n, size, R):
 
 
 @njit
-def _direction_at(T, C, NR, WT, AL, F0, F1, WR, K, n, size, M, D, S, R, V, ok):
+def _direction_at(T, C, NR, WT, AL, F0, F1, WR, K, n, size, M, GR, D, S, R, V, ok):
     """The Newton direction Δt (D) of V_K at t per lane, with V_K there (V)."""
-    _derivatives(T, NR, WT, AL, F0, F1, K, n, size, M, V, ok)
+    _derivatives(T, NR, WT, AL, F0, F1, K, n, size, M, GR, V, ok)
     _residual(T, C, WR, n, size, R)
     _schur(C, M, n, size, S)
-    _rhs(C, M, n, size, R)
+    _rhs(C, M, GR, n, size, R)
     _cholesky(S, size, ok)
     _solve(S, R, size)
-    _direction(C, M, R, n, size, D)
+    _direction(C, M, GR, R, n, size, D)
 
 
 @njit
-def _newton_step(T, C, NR, WT, AL, F0, F1, WR, K, n, size, M, D, S, R, V, VT, top, alpha,
+def _newton_step(T, C, NR, WT, AL, F0, F1, WR, K, n, size, M, GR, D, S, R, V, VT, top, alpha,
                  ok):
     """One Newton step on V_K of every lane: the direction, then of ALPHAS the length
     with the least V_K (into alpha; 0 where none lowers V_K), t moved by it."""
-    _direction_at(T, C, NR, WT, AL, F0, F1, WR, K, n, size, M, D, S, R, V, ok)
+    _direction_at(T, C, NR, WT, AL, F0, F1, WR, K, n, size, M, GR, D, S, R, V, ok)
     for l in range(size):
         alpha[l] = 0.0
     for a in ALPHAS:
@@ -393,16 +397,16 @@ def _setup(records, b0, size, n, kappa_rel, C, NR, WT, AL, F0, F1, WR, KB, LO, S
         high = 0.0
         for i in range(n):
             for c in range(3):
-                C[(3 * i + c) * BLOCK + l] = P[i, c] - ref[c]
-                NR[(3 * i + c) * BLOCK + l] = Nn[i, c]
-                WT[(3 * i + c) * BLOCK + l] = Wt[i, c]
-            AL[i * BLOCK + l] = alpha_inline(mu[i])
-            F0[i * BLOCK + l] = fmin[i]
-            F1[i * BLOCK + l] = fmax[i]
+                C[_lane(3 * i + c, l)] = P[i, c] - ref[c]
+                NR[_lane(3 * i + c, l)] = Nn[i, c]
+                WT[_lane(3 * i + c, l)] = Wt[i, c]
+            AL[_lane(i, l)] = alpha_inline(mu[i])
+            F0[_lane(i, l)] = fmin[i]
+            F1[_lane(i, l)] = fmax[i]
             low = min(low, fmin[i])
             high = max(high, fmax[i])
         for a in range(6):
-            WR[a * BLOCK + l] = w[a]
+            WR[_lane(a, l)] = w[a]
         KB[l] = kappa_rel * low
         LO[l] = low
         SC[l] = high
@@ -426,7 +430,7 @@ def hard_lanes(records, n, kappa_rel, codes, forces, values, steps):
         np.empty(m * BLOCK)
     T0, D = np.empty(m * BLOCK), np.empty(m * BLOCK)
     AL, F0, F1 = np.empty(n * BLOCK), np.empty(n * BLOCK), np.empty(n * BLOCK)
-    M = np.empty((9 * n + 2) * BLOCK)
+    M, GR = np.empty(6 * n * BLOCK), np.empty(m * BLOCK)
     S, LG = np.empty(PACKED * BLOCK), np.empty(PACKED * BLOCK)
     WR, R = np.empty(6 * BLOCK), np.empty(6 * BLOCK)
     KB, K, LO, SC, V, VT = (np.empty(BLOCK), np.empty(BLOCK), np.empty(BLOCK),
@@ -451,7 +455,7 @@ def hard_lanes(records, n, kappa_rel, codes, forces, values, steps):
         _cholesky(LG, size, ok)
         for i in range(n):
             for l in range(size):
-                squeeze = 0.5 * (F0[i * BLOCK + l] + F1[i * BLOCK + l])
+                squeeze = 0.5 * (F0[_lane(i, l)] + F1[_lane(i, l)])
                 n0, n1, n2 = _get(NR, 3 * i, l)
                 _put(T0, 3 * i, l, 0.0, 0.0, 0.0)
                 _put(D, 3 * i, l, squeeze * n0, squeeze * n1, squeeze * n2)
@@ -466,19 +470,19 @@ def hard_lanes(records, n, kappa_rel, codes, forces, values, steps):
                 beta[l] = b if lower else beta[l]
         for c in range(m):
             for l in range(size):
-                T[c * BLOCK + l] = T0[c * BLOCK + l] + beta[l] * D[c * BLOCK + l]
+                T[_lane(c, l)] = T0[_lane(c, l)] + beta[l] * D[_lane(c, l)]
         # the loose stages, V_κ̄, the last step
         for stage in range(len(LOOSE_STAGES) + 1):
             loose = LOOSE_STAGES[stage] if stage < len(LOOSE_STAGES) else 0.0
             for l in range(size):
                 K[l] = max(loose * LO[l], KB[l])
             for _ in range(NEWTON_STEPS if stage == len(LOOSE_STAGES) else LOOSE_STEPS):
-                _newton_step(T, C, NR, WT, AL, F0, F1, WR, K, n, size, M, D, S, R, V, VT, top,
+                _newton_step(T, C, NR, WT, AL, F0, F1, WR, K, n, size, M, GR, D, S, R, V, VT, top,
                              alpha, ok)
                 _length(D, alpha, n, size, length)
                 for l in range(size):
                     moved[l] += 1.0 if length[l] > STEP_TOL * SC[l] else 0.0
-        _direction_at(T, C, NR, WT, AL, F0, F1, WR, KB, n, size, M, D, S, R, V, ok)
+        _direction_at(T, C, NR, WT, AL, F0, F1, WR, KB, n, size, M, GR, D, S, R, V, ok)
         _move(T, D, ones, n, size)
         _length(D, ones, n, size, length)
         _values(T, D, 0.0, NR, WT, AL, F0, F1, KB, n, size, V, top)
@@ -489,7 +493,7 @@ def hard_lanes(records, n, kappa_rel, codes, forces, values, steps):
                 values[k] = V[l]
                 steps[k] = int(moved[l]) + 1
                 for c in range(m):
-                    forces[k, c] = T[c * BLOCK + l]
+                    forces[k, c] = T[_lane(c, l)]
             else:
                 codes[k] = batch_kernels.UNDECIDED
 
