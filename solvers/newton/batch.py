@@ -139,7 +139,7 @@ def solve_arrays(models, positions, normals, mu, fmin, fmax, weights, torsion, r
     N = np.shape(positions)[0] if np.ndim(positions) else 0
     arrays = []
     for (name, trailing, per_contact), values in zip(RECORD_FIELDS, given, strict=True):
-        array = np.ascontiguousarray(values, dtype=float)
+        array = np.asarray(values, dtype=float)
         shape = (N, *((n,) if per_contact else ()), *trailing)
         if array.shape != shape:
             raise ValueError(f"solve_arrays: {name} must have shape {shape} (N = {N}, "
@@ -148,7 +148,11 @@ def solve_arrays(models, positions, normals, mu, fmin, fmax, weights, torsion, r
     kernel = kernel_for(models)
     if kernel is solve_two_hard:
         return _run(kernel, arrays, models, settings, options)
-    records = batch_kernels.pack_records(*arrays, np.arange(N))
+    # the records, field by field through their views: one pass over each of the
+    # caller's arrays, contiguous or not
+    records = np.empty((N, 13 * n + 9))
+    for view, array in zip(split_records(records, n).values(), arrays, strict=True):
+        view[...] = array
     return _run(kernel, [records], models, settings, options)
 
 
