@@ -209,15 +209,16 @@ from gfobench.solvers.newton.batch import solve_batch
 rest = instances.build("twodisk-rest")
 loads = rest.with_wrenches([[1.0, 0, -5.0, 0, 0, 0], [0, 0, -20.0, 0, 0, 0],
                             [0, 0, 0, 0.1, 0, 0]])
-batch = solve_batch(loads + [instances.build("nosecone")])
+batch = solve_batch(loads + [instances.build("nosecone"), instances.build("sphere-n4-s0-lr0.5")])
 print(json.dumps([batch.status.tolist(), np.nan_to_num(batch.forces, nan=-1.0).tolist(),
                   batch.iterations.tolist()]))
 """
 
 
 def test_compiled_and_plain_numpy_batches_agree():
-    """The batch kernels (lane kernel, general loop, the procedure) are one source: with
-    NUMBA_DISABLE_JIT=1 they run as numpy and give the same answers."""
+    """The batch kernels (the lane kernels of two and of n hard contacts, the general
+    loop, the procedure) are one source: with NUMBA_DISABLE_JIT=1 they run as numpy and
+    give the same answers."""
     runs = {}
     for jit in ("0", "1"):
         env = dict(os.environ, NUMBA_DISABLE_JIT=jit)
