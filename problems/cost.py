@@ -9,12 +9,15 @@ The formulas live in the scalar kernels ``phi_at`` (φ and its σ-derivatives) a
 ``phi_dkappa_at`` (∂φ'_κ/∂κ), and in the per-contact ``contact_value_at``,
 ``contact_cost_at`` and ``contact_cost_dkappa_at``, which address their inputs and outputs
 by index (no allocation, no array views — what compiled inner loops need); ``phi`` and
-``contact_cost`` are their vectorized forms. All are numba-compatible.
+``contact_cost`` are their vectorized forms. ``hard_cost_at`` is ``contact_cost_at`` of a
+hard-finger contact in closed form, scalars in and out (the hot loops of the Newton
+kernels and the batch lanes). All are numba-compatible.
 """
 
 import numpy as np
 
 from ._jit import njit
+from .sigma import hard_rows
 
 #: default relative margin κ_rel (κ = κ_rel · min fmin; the paper's 1e-2 N at fmin = 1 N)
 KAPPA_REL = 1e-2
@@ -36,6 +39,11 @@ def phi_at(s, kappa):
         c = 3.0 / k2
         return (a * s + b) * s + c, 2.0 * a * s + b, 2.0 * a
     return np.inf, np.inf, np.inf
+
+
+#: φ_κ inlined at numba's IR level (the same source), so that no call is left in the loops
+#: that use it: a call stops LLVM's loop vectorizer
+phi_inline = njit(getattr(phi_at, "py_func", phi_at), inline=True)
 
 
 @njit
@@ -111,6 +119,46 @@ def contact_cost_at(S, D, Hs, W, i, J, d, kappa, g, o, Hb):
         for b in range(a):
             Hb[i, b, a] = Hb[i, a, b]
     return V
+
+
+@njit(inline=True)
+def hard_cost_at(p0, p1, p2, n0, n1, n2, alpha, fmin, fmax, w0, w1, w2, kappa):
+    """Σ_j ω_j φ_κ(σ_j) of one hard-finger contact at p, with its gradient and Hessian in
+    p: what :func:`contact_cost_at` gives with σ and its derivatives from
+    :func:`gfobench.problems.sigma.hard_at` (to rounding), in closed form.
+
+    p0, p1, p2 : the force p [N];  n0, n1, n2 : the unit inward normal;  alpha : α;
+    fmin, fmax : [N];  w0, w1, w2 : the weights ω_j;  kappa : κ [N].
+
+    With u = p/‖p‖ the three σ have the gradients u, −n, αu − n and the Hessians
+    (I − uuᵀ)/‖p‖, 0, α(I − uuᵀ)/‖p‖, so the gradient is Σ_j ω_j φ'_j ∂σ_j and the Hessian
+    Σ_j ω_j φ''_j ∂σ_j ∂σ_jᵀ + (ω_0 φ'_0 + α ω_2 φ'_2)(I − uuᵀ)/‖p‖.
+
+    Returns
+    -------
+    (V, g0, g1, g2, H00, H10, H20, H11, H21, H22): the cost, the gradient and the lower
+    triangle of the symmetric Hessian (+∞ or NaN outside the interior when κ = 0; NaN
+    derivatives at p = 0).
+    """
+    r = np.sqrt(p0 * p0 + p1 * p1 + p2 * p2)
+    u0, u1, u2 = p0 / r, p1 / r, p2 / r
+    s0, s1, s2 = hard_rows(r, p0 * n0 + p1 * n1 + p2 * n2, alpha, fmin, fmax)
+    f0, a0, h0 = phi_inline(s0, kappa)
+    f1, a1, h1 = phi_inline(s1, kappa)
+    f2, a2, h2 = phi_inline(s2, kappa)
+    a0, a1, a2 = w0 * a0, w1 * a1, w2 * a2
+    h0, h1, h2 = w0 * h0, w1 * h1, w2 * h2
+    cu = a0 + alpha * a2
+    g0, g1, g2 = cu * u0 - (a1 + a2) * n0, cu * u1 - (a1 + a2) * n1, cu * u2 - (a1 + a2) * n2
+    d0, d1, d2 = alpha * u0 - n0, alpha * u1 - n1, alpha * u2 - n2
+    c = cu / r
+    H00 = h0 * u0 * u0 + h1 * n0 * n0 + h2 * d0 * d0 + c * (1.0 - u0 * u0)
+    H10 = h0 * u1 * u0 + h1 * n1 * n0 + h2 * d1 * d0 - c * u1 * u0
+    H20 = h0 * u2 * u0 + h1 * n2 * n0 + h2 * d2 * d0 - c * u2 * u0
+    H11 = h0 * u1 * u1 + h1 * n1 * n1 + h2 * d1 * d1 + c * (1.0 - u1 * u1)
+    H21 = h0 * u2 * u1 + h1 * n2 * n1 + h2 * d2 * d1 - c * u2 * u1
+    H22 = h0 * u2 * u2 + h1 * n2 * n2 + h2 * d2 * d2 + c * (1.0 - u2 * u2)
+    return w0 * f0 + w1 * f1 + w2 * f2, g0, g1, g2, H00, H10, H20, H11, H21, H22
 
 
 @njit

@@ -16,7 +16,7 @@ from gfobench.problems import instances, sigma
 from gfobench.problems.check import Certificate, certificate_bound, check
 from gfobench.problems.conic import certificate_from_duals
 from gfobench.problems.contacts import CONSTRAINTS, friction_alpha
-from gfobench.problems.cost import phi
+from gfobench.problems.cost import contact_cost_at, hard_cost_at, phi
 from gfobench.problems.evaluate import barrier_cost
 from gfobench.problems.grasp import RECORD_FIELDS, split_records
 
@@ -117,6 +117,37 @@ def test_phi_derivatives_and_bound(kappa, seed):
     assert np.allclose(f2, (phi(S + h, kappa)[1] - phi(S - h, kappa)[1]) / (2 * h), rtol=1e-6)
     f0 = phi(S, 0.0)[0]
     assert np.all(f <= f0) and np.all(np.isinf(f0[S >= 0]))
+
+
+@settings(max_examples=200)
+@given(seed=st.integers(0, 2**32 - 1), kappa=st.sampled_from([0.0, 1e-3, 0.05, 1.0]))
+def test_the_hard_contacts_closed_form_cost_is_the_general_one(seed, kappa):
+    """cost.hard_cost_at (the Newton kernels' and the batch lanes' hard contact) against
+    contact_cost_at on σ and its derivatives from sigma.hard_at: the same value, gradient
+    and Hessian to rounding, inside the cones, on their quadratic pieces (σ ≥ −κ) and
+    outside them (κ = 0: +∞, and the same NaN where the general form has one)."""
+    rng = np.random.default_rng(seed)
+    n = rng.normal(size=3)
+    n /= np.linalg.norm(n)
+    p = rng.uniform(0.1, 12.0) * (n + rng.uniform(0.0, 1.5) * rng.normal(size=3))
+    alpha = friction_alpha(rng.uniform(0.1, 1.5))
+    fmin, fmax = rng.uniform(0.0, 2.0), rng.uniform(4.0, 15.0)
+    w = rng.uniform(0.2, 3.0, 3)
+    S, D, H = np.zeros(3), np.zeros((3, 4)), np.zeros((3, 4, 4))
+    sigma.hard_at(*p, *n, alpha, fmin, fmax, S, D, H)
+    g, Hb = np.zeros(3), np.zeros((1, 4, 4))
+    V = contact_cost_at(S, D, H, w[None], 0, 3, 3, kappa, g, 0, Hb)
+    V1, *rest = hard_cost_at(*p, *n, alpha, fmin, fmax, *w, kappa)
+    H00, H10, H20, H11, H21, H22 = rest[3:]
+    g1 = np.array(rest[:3])
+    Hb1 = np.array([[H00, H10, H20], [H10, H11, H21], [H20, H21, H22]])
+    if not np.isfinite(V):
+        assert V1 == V
+        return
+    scale = 1.0 + np.max(np.abs(Hb[0, :3, :3]))
+    assert V1 == pytest.approx(V, rel=1e-13, abs=0.0)
+    np.testing.assert_allclose(g1, g, rtol=0, atol=1e-13 * (1.0 + np.max(np.abs(g))))
+    np.testing.assert_allclose(Hb1, Hb[0, :3, :3], rtol=0, atol=1e-13 * scale)
 
 
 # -- equilibrium -------------------------------------------------------------------------

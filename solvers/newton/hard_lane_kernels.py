@@ -36,10 +36,11 @@ largest), a start at p_i = 0, no convergence within the schedule or Proposition 
 import numpy as np
 
 from gfobench.problems._jit import njit
+from gfobench.problems.cost import hard_cost_at, phi_inline
 from gfobench.problems.sigma import hard_rows
 
 from . import batch_kernels, kernels
-from .lane_kernels import alpha_inline, phi_inline
+from .lane_kernels import alpha_inline
 
 #: lanes per block
 BLOCK = 32
@@ -118,32 +119,15 @@ def _value(p0, p1, p2, n0, n1, n2, alpha, fmin, fmax, w0, w1, w2, K):
 @njit(inline=True)
 def _block(T, NR, WT, AL, F0, F1, K, i, l):
     """Contact i's share of V_K at lane l's t: its value, gradient g (3) and the inverse M
-    (6: 00, 10, 20, 11, 21, 22) of its Hessian block, by a 3×3 Cholesky factor; and the
-    smallest pivot² relative to the block's largest diagonal entry."""
+    (6: 00, 10, 20, 11, 21, 22) of its Hessian block (:func:`.cost.hard_cost_at`), by a
+    3×3 Cholesky factor; and the smallest pivot² relative to the block's largest diagonal
+    entry."""
     p0, p1, p2 = _get(T, 3 * i, l)
     n0, n1, n2 = _get(NR, 3 * i, l)
     w0, w1, w2 = _get(WT, 3 * i, l)
-    alpha = AL[_lane(i, l)]
-    r = np.sqrt(p0 * p0 + p1 * p1 + p2 * p2)
-    u0, u1, u2 = p0 / r, p1 / r, p2 / r
-    s0, s1, s2 = hard_rows(r, p0 * n0 + p1 * n1 + p2 * n2, alpha, F0[_lane(i, l)],
-                           F1[_lane(i, l)])
-    f0, a0, h0 = phi_inline(s0, K[l])
-    f1, a1, h1 = phi_inline(s1, K[l])
-    f2, a2, h2 = phi_inline(s2, K[l])
-    a0, a1, a2 = w0 * a0, w1 * a1, w2 * a2
-    h0, h1, h2 = w0 * h0, w1 * h1, w2 * h2
-    # ∂σ/∂p: u, −n, α u − n;  ∂²σ/∂p²: (I − u uᵀ)/r, 0, α (I − u uᵀ)/r
-    cu = a0 + alpha * a2
-    g0, g1, g2 = cu * u0 - (a1 + a2) * n0, cu * u1 - (a1 + a2) * n1, cu * u2 - (a1 + a2) * n2
-    d0, d1, d2 = alpha * u0 - n0, alpha * u1 - n1, alpha * u2 - n2
-    c = cu / r
-    H00 = h0 * u0 * u0 + h1 * n0 * n0 + h2 * d0 * d0 + c * (1.0 - u0 * u0)
-    H10 = h0 * u1 * u0 + h1 * n1 * n0 + h2 * d1 * d0 - c * u1 * u0
-    H20 = h0 * u2 * u0 + h1 * n2 * n0 + h2 * d2 * d0 - c * u2 * u0
-    H11 = h0 * u1 * u1 + h1 * n1 * n1 + h2 * d1 * d1 + c * (1.0 - u1 * u1)
-    H21 = h0 * u2 * u1 + h1 * n2 * n1 + h2 * d2 * d1 - c * u2 * u1
-    H22 = h0 * u2 * u2 + h1 * n2 * n2 + h2 * d2 * d2 + c * (1.0 - u2 * u2)
+    v, g0, g1, g2, H00, H10, H20, H11, H21, H22 = hard_cost_at(
+        p0, p1, p2, n0, n1, n2, AL[_lane(i, l)], F0[_lane(i, l)], F1[_lane(i, l)], w0, w1, w2,
+        K[l])
     l00 = np.sqrt(H00)
     l10 = H10 / l00
     l20 = H20 / l00
@@ -159,7 +143,7 @@ def _block(T, NR, WT, AL, F0, F1, K, i, l):
     big = H00 if H00 > H11 else H11
     big = big if big > H22 else H22
     pivot = (q11 if q11 < q22 else q22) / big
-    return (w0 * f0 + w1 * f1 + w2 * f2, g0, g1, g2,
+    return (v, g0, g1, g2,
             i00 * i00 + i10 * i10 + i20 * i20, i11 * i10 + i21 * i20, i22 * i20,
             i11 * i11 + i21 * i21, i22 * i21, i22 * i22, pivot)
 

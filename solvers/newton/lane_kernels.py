@@ -29,15 +29,13 @@ import numpy as np
 
 from gfobench.problems._jit import njit
 from gfobench.problems.contacts import friction_alpha_kernel as friction_alpha
-from gfobench.problems.cost import phi_at
+from gfobench.problems.cost import phi_inline
 from gfobench.problems.sigma import hard_rows
 
 from . import batch_kernels, kernels
 
-#: φ_κ of :mod:`gfobench.problems.cost` (the same source) inlined at numba's IR level, so
-#: that no call is left in the lane loops (a call stops LLVM's loop vectorizer)
-phi_inline = njit(getattr(phi_at, "py_func", phi_at), inline=True)
-#: α of Coulomb's cone, inlined likewise
+#: α of Coulomb's cone inlined at numba's IR level, as φ_κ is (``cost.phi_inline``): a
+#: call stops LLVM's loop vectorizer
 alpha_inline = njit(getattr(friction_alpha, "py_func", friction_alpha), inline=True)
 
 #: lanes per block

@@ -197,7 +197,7 @@ class Tracker:
     of a compiled entry point bound once (:func:`gfobench.problems._jit.bound`) with
     three arguments: no allocation, no numba dispatch by type. The predictor on two hard
     contacts (the two-disk hand) takes a fixed-size path, chosen here by the grasp's
-    structure: one float array of 137 numbers (t, the linear map w ↦ t_p(w) and the
+    structure: one float array of 98 numbers (t, the linear map w ↦ t_p(w) and the
     direction of ker G in closed form, the contacts' geometry, the scratch) and an entry
     of two arguments (:func:`tracking_kernels.two_hard_update`, compiled for a wrench of
     any stride; the general state stays the tested reference, ``tests/test_tracking.py``).

@@ -9,8 +9,7 @@ the predictor's fixed-size update for two hard contacts on a smaller flat state
 import numpy as np
 
 from gfobench.problems._jit import njit
-from gfobench.problems.cost import contact_cost_at
-from gfobench.problems.sigma import hard_at
+from gfobench.problems.cost import hard_cost_at
 
 from .layout_kernels import (
     GEO_ALPHA,
@@ -33,7 +32,7 @@ from .layout_kernels import (
     work_size,
 )
 from .step_kernels import kkt_step, null_basis, null_space_step
-from .value_kernels import barrier_derivatives
+from .value_kernels import barrier_derivatives, put_block
 
 #: the tracking laws
 PREDICTOR, PAPER = 0, 1
@@ -138,11 +137,10 @@ def state_gradient_norm(F, I):
 #: with two hard contacts ker G is the line a = (e, −e)/√2 and the least-norm particular
 #: solution t_p(w) = P w is linear in w, so the predictor needs no reduction per update:
 #: the float state is gain = λΔt, κ [N], t (6), P (6, 6) row-major, a (6), the normals
-#: (2, 3), α, fmin, fmax (2 each), the weights (2, 3), then scratch: t_p (6), the σ
-#: scratch S (3), D (3, 3), H (3, 3, 3), the gradient (6) and the Hessian blocks (2, 3, 3)
-(X_GAIN, X_KAPPA, X_T, X_P, X_A, X_NORMALS, X_ALPHA, X_FMIN, X_FMAX, X_WEIGHTS, X_TP, X_S,
- X_D, X_H, X_G, X_HB, X_SIZE) = (0, *np.cumsum((1, 1, 6, 36, 6, 6, 2, 2, 2, 6, 6, 3, 9, 27,
-                                                6, 18)).tolist())
+#: (2, 3), α, fmin, fmax (2 each), the weights (2, 3), then scratch: t_p (6), the gradient
+#: (6) and the Hessian blocks (2, 3, 3)
+(X_GAIN, X_KAPPA, X_T, X_P, X_A, X_NORMALS, X_ALPHA, X_FMIN, X_FMAX, X_WEIGHTS, X_TP, X_G,
+ X_HB, X_SIZE) = (0, *np.cumsum((1, 1, 6, 36, 6, 6, 2, 2, 2, 6, 6, 6, 18)).tolist())
 
 
 def make_two_hard_state(gain: float, kappa: float, geo, GrT, T, t):
@@ -170,17 +168,15 @@ def make_two_hard_state(gain: float, kappa: float, geo, GrT, T, t):
 @njit(inline=True)
 def two_hard_derivatives(F):
     """The gradient (6,) and Hessian blocks (2, 3, 3) of V_κ̄ at the state's t (views of
-    the fixed-size state F, :data:`X_SIZE`): σ by :func:`gfobench.problems.sigma.hard_at`,
-    the cost by :func:`gfobench.problems.cost.contact_cost_at`, as the general
-    ``barrier_derivatives`` evaluates a hard contact."""
-    S, D = F[X_S:X_D], F[X_D:X_H].reshape((3, 3))
-    H, W = F[X_H:X_G].reshape((3, 3, 3)), F[X_WEIGHTS:X_TP].reshape((2, 3))
+    the fixed-size state F, :data:`X_SIZE`), by :func:`gfobench.problems.cost.hard_cost_at`
+    as the general ``barrier_derivatives`` evaluates a hard contact."""
     g, Hb = F[X_G:X_HB], F[X_HB:X_SIZE].reshape((2, 3, 3))
     for i in range(2):
-        o, c = X_T + 3 * i, X_NORMALS + 3 * i
-        hard_at(F[o], F[o + 1], F[o + 2], F[c], F[c + 1], F[c + 2], F[X_ALPHA + i],
-                F[X_FMIN + i], F[X_FMAX + i], S, D, H)
-        contact_cost_at(S, D, H, W, i, 3, 3, F[X_KAPPA], g, 3 * i, Hb)
+        o, c, w = X_T + 3 * i, X_NORMALS + 3 * i, X_WEIGHTS + 3 * i
+        _, g[3 * i], g[3 * i + 1], g[3 * i + 2], H00, H10, H20, H11, H21, H22 = hard_cost_at(
+            F[o], F[o + 1], F[o + 2], F[c], F[c + 1], F[c + 2], F[X_ALPHA + i],
+            F[X_FMIN + i], F[X_FMAX + i], F[w], F[w + 1], F[w + 2], F[X_KAPPA])
+        put_block(Hb, i, H00, H10, H20, H11, H21, H22)
     return g, Hb
 
 

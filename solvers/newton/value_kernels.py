@@ -7,7 +7,12 @@ import numpy as np
 
 from gfobench.problems._jit import njit
 from gfobench.problems.contacts import COMPONENTS, HARD, SOFT
-from gfobench.problems.cost import contact_cost_at, contact_cost_dkappa_at, contact_value_at
+from gfobench.problems.cost import (
+    contact_cost_at,
+    contact_cost_dkappa_at,
+    contact_value_at,
+    hard_cost_at,
+)
 from gfobench.problems.sigma import (
     frictionless_at,
     frictionless_values_at,
@@ -68,18 +73,40 @@ def barrier_value(t, kappa, geo, scr):
 
 
 @njit(inline=True)
+def put_block(Hb, i, H00, H10, H20, H11, H21, H22):
+    """Hb[i, :3, :3] ← the symmetric 3×3 block with lower triangle H00, H10, H20, H11,
+    H21, H22."""
+    Hb[i, 0, 0], Hb[i, 1, 1], Hb[i, 2, 2] = H00, H11, H22
+    Hb[i, 1, 0] = Hb[i, 0, 1] = H10
+    Hb[i, 2, 0] = Hb[i, 0, 2] = H20
+    Hb[i, 2, 1] = Hb[i, 1, 2] = H21
+
+
+@njit(inline=True)
+def hard_derivatives(i, t, kappa, geo, g, Hb):
+    """The cost of hard contact i at t, its gradient written into g[o : o + 3] and its
+    Hessian block into Hb[i, :3, :3] (o its offset in t), by the closed form
+    :func:`gfobench.problems.cost.hard_cost_at`."""
+    models, offsets, normals, alpha, fmin, fmax, e, weights = geo
+    o = offsets[i]
+    V, g[o], g[o + 1], g[o + 2], H00, H10, H20, H11, H21, H22 = hard_cost_at(
+        t[o], t[o + 1], t[o + 2], normals[i, 0], normals[i, 1], normals[i, 2], alpha[i],
+        fmin[i], fmax[i], weights[i, 0], weights[i, 1], weights[i, 2], kappa)
+    put_block(Hb, i, H00, H10, H20, H11, H21, H22)
+    return V
+
+
+@njit(inline=True)
 def barrier_derivatives(t, kappa, geo, scr, g, Hb):
     """V_κ(t), with its gradient written into g (m,) and its Hessian blocks into Hb."""
     models, offsets, weights = geo[GEO_MODELS], geo[GEO_OFFSETS], geo[GEO_WEIGHTS]
     S, D, H = scr
     V = 0.0
     for i in range(models.shape[0]):
-        J = contact_sigma(i, t, geo, S, D, H)
         if models[i] == HARD:
-            # the same kernel with the hard contact's fixed sizes (J = d = 3), which the
-            # compiler unrolls
-            V += contact_cost_at(S, D, H, weights, i, 3, 3, kappa, g, offsets[i], Hb)
+            V += hard_derivatives(i, t, kappa, geo, g, Hb)
         else:
+            J = contact_sigma(i, t, geo, S, D, H)
             V += contact_cost_at(S, D, H, weights, i, J, COMPONENTS[models[i]], kappa, g,
                                  offsets[i], Hb)
     return V
