@@ -16,6 +16,14 @@ from gfobench.solvers.newton import kernels, lane_kernels, solver, twocontact_ke
 NO_WARM = np.empty(0)
 
 
+def fast_path(kernel, args):
+    """(code, t, V) of a fast-path kernel on args (record, models, κ_rel, eps, max_iter,
+    warm), t its forces (6,)."""
+    t = np.empty(6)
+    code, V, _, _ = kernel(*args, t)
+    return code, t, V
+
+
 def two_finger(seed: int, load: float, outside: bool) -> Grasp:
     """Two hard contacts on a sphere, nearly antipodal, random μ, limits and weights,
     under −G t₀ for a random t₀ of size ``load`` [N] (in range(G)) or, with
@@ -48,8 +56,8 @@ def test_the_closed_form_path_gives_the_general_answers(seed, load, outside, pro
     grasp = two_finger(seed, load, outside)
     eps = solver.SETTINGS_EPS[profile]
     args = (grasp.record, grasp.models, 1e-2, eps, 200, NO_WARM)
-    general = kernels.barrier_solve(*args)
-    special = twocontact_kernels.two_hard_solve(*args)
+    general = fast_path(kernels.barrier_solve, args)
+    special = fast_path(twocontact_kernels.two_hard_solve, args)
     event({kernels.OPTIMAL: "optimal", kernels.OUTSIDE_RANGE: "outside range",
            kernels.NOT_IN_OMEGA: "not in Ω (the procedure goes on)"}.get(general[0], "failed"))
     assert special[0] == general[0]
@@ -103,7 +111,8 @@ def test_coincident_contacts_take_the_general_path():
                  weights=grasp.weights, torsion=grasp.torsion)
     args = (same.record, same.models, 1e-2, 1e-10, 200, NO_WARM)
     assert not twocontact_kernels.two_hard_residual(same.record)[0]
-    general, special = kernels.barrier_solve(*args), twocontact_kernels.two_hard_solve(*args)
+    general = fast_path(kernels.barrier_solve, args)
+    special = fast_path(twocontact_kernels.two_hard_solve, args)
     assert special[0] == general[0]
     assert np.array_equal(special[1], general[1])
 

@@ -360,23 +360,21 @@ def reduced_core(geo, GrT, wr, kappa, eps, max_iter, warm, t_out, scr, work):
 
 
 @njit
-def barrier_solve(record, models, kappa_rel, eps, max_iter, warm):
+def barrier_solve(record, models, kappa_rel, eps, max_iter, warm, t):
     """:func:`barrier_core` on a grasp's record (one argument for its ten float fields,
-    because numba's dispatch costs per argument) with its own workspace.
-    Returns (code, t, V, steps, κ̄): one array, since the entry point boxes each returned
-    array through a Python call (the certificate of a wrench outside range(G) is the
-    caller's, :func:`gfobench.solvers.common.range_certificate`)."""
+    because numba's dispatch costs per argument) with its own workspace; the forces into
+    t (len(t),), the caller's array, unchecked. Returns (code, V, steps, κ̄): scalars only,
+    since the entry point boxes a returned array through Python (≈ 0.8 µs; the
+    certificate of a wrench outside range(G) is the caller's,
+    :func:`gfobench.solvers.common.range_certificate`)."""
     n = models.shape[0]
     positions, normals, mu, fmin, fmax, weights, torsion, reference_point, wrench = \
         grasp_fields(record, n)
-    m = equilibrium.contact_offsets(models)[-1]
-    t = np.empty(m)
     u = np.zeros(6)
-    code, V, steps, kappa = barrier_core(
+    return barrier_core(
         positions, normals, models, mu, fmin, fmax, weights, torsion, reference_point,
-        wrench, kappa_rel, eps, max_iter, warm, t, u, make_scratch(), make_work(n, m),
+        wrench, kappa_rel, eps, max_iter, warm, t, u, make_scratch(), make_work(n, t.shape[0]),
     )
-    return code, t, V, steps, kappa
 
 
 @njit

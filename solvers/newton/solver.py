@@ -115,7 +115,8 @@ BOX_FLOOR = 1e-6
 SPECIAL_KERNELS = {(HARD, HARD): twocontact_kernels.two_hard_solve}
 #: the pre-bound entry points of the fast path's kernels (:func:`bound_entry`), by kernel
 _ENTRIES: dict = {}
-#: the same entry points by :attr:`Grasp.structure` (one dict lookup per solve)
+#: the same entry points by :attr:`Grasp.structure`, each with the structure's len(t)
+#: (one dict lookup per solve)
 _STRUCTURE_ENTRIES: dict = {}
 
 
@@ -123,25 +124,26 @@ def fast_kernel(grasp: Grasp):
     """The compiled fast path for ``grasp``'s structure: :data:`SPECIAL_KERNELS` (two hard
     contacts: scalar code in the coordinate of ker G) or the general
     :func:`kernels.barrier_solve`. Both take and return the same (record, models, κ_rel,
-    eps, max_iter, warm) → (code, t, V, steps, κ̄)."""
+    eps, max_iter, warm, t) → (code, V, steps, κ̄), the forces written into t."""
     return SPECIAL_KERNELS.get(grasp.structure, kernels.barrier_solve)
 
 
-def bound_entry(grasp: Grasp):
-    """:func:`fast_kernel`'s compiled entry point for a solve without a warm start, bound
-    once per kernel (:func:`gfobench.problems._jit.bound`) and looked up by the grasp's
-    structure: every Grasp's record and models are read-only C-contiguous arrays
-    (float64, int64), and the solver passes its κ_rel and eps as floats and max_iter as
-    an int, so the types never change."""
-    entry = _STRUCTURE_ENTRIES.get(grasp.structure)
-    if entry is None:
+def bound_entry(grasp: Grasp) -> tuple:
+    """(entry, len(t)): :func:`fast_kernel`'s compiled entry point for a solve without a
+    warm start, bound once per kernel (:func:`gfobench.problems._jit.bound`), and the
+    length of t, both looked up by the grasp's structure: every Grasp's record and models
+    are read-only C-contiguous arrays (float64, int64), and the solver passes its κ_rel
+    and eps as floats, max_iter as an int and a fresh t, so the types never change."""
+    found = _STRUCTURE_ENTRIES.get(grasp.structure)
+    if found is None:
         kernel = fast_kernel(grasp)
         entry = _ENTRIES.get(kernel)
         if entry is None:
             entry = _ENTRIES[kernel] = bound(kernel, grasp.record, grasp.models, KAPPA_REL,
-                                             SETTINGS_EPS["default"], 200, _NO_WARM)
-        _STRUCTURE_ENTRIES[grasp.structure] = entry
-    return entry
+                                             SETTINGS_EPS["default"], 200, _NO_WARM,
+                                             np.empty(grasp.size))
+        found = _STRUCTURE_ENTRIES[grasp.structure] = (entry, grasp.size)
+    return found
 
 
 class BarrierNewton(Solver):
@@ -193,9 +195,10 @@ class BarrierNewton(Solver):
             return super().solve(grasp, settings, warm_start, time_limit)
         start = time.perf_counter()
         try:
-            entry = _STRUCTURE_ENTRIES.get(grasp.structure) or bound_entry(grasp)
-            code, t, V, steps, kappa = entry(grasp.record, grasp.models, self.kappa_rel,
-                                                eps, self.max_iterations, _NO_WARM)
+            entry, size = _STRUCTURE_ENTRIES.get(grasp.structure) or bound_entry(grasp)
+            t = np.empty(size)
+            code, V, steps, kappa = entry(grasp.record, grasp.models, self.kappa_rel, eps,
+                                          self.max_iterations, _NO_WARM, t)
             if code == kernels.OPTIMAL:
                 return Result(self.id, grasp.name, "optimal", t, V, steps, 0.0,
                               time.perf_counter() - start, None,
@@ -212,14 +215,15 @@ class BarrierNewton(Solver):
                time_limit: float | None) -> Result:
         start = time.perf_counter()
         eps = SETTINGS_EPS[settings]
+        t = np.empty(grasp.size)
         if warm_start is None:
-            code, t, V, steps, kappa = bound_entry(grasp)(
+            code, V, steps, kappa = bound_entry(grasp)[0](
                 grasp.record, grasp.models, self.kappa_rel, eps, self.max_iterations,
-                _NO_WARM)
+                _NO_WARM, t)
         else:
-            code, t, V, steps, kappa = fast_kernel(grasp)(
+            code, V, steps, kappa = fast_kernel(grasp)(
                 grasp.record, grasp.models, self.kappa_rel, eps, self.max_iterations,
-                _warm(grasp, warm_start))
+                _warm(grasp, warm_start), t)
         return self._conclude(grasp, settings, warm_start, time_limit, start, code, t, V,
                               steps, kappa)
 

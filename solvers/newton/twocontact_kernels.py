@@ -198,25 +198,24 @@ def setup_from_record(record, X, kappa_rel):
 
 
 @njit
-def two_hard_solve(record, models, kappa_rel, eps, max_iter, warm):
+def two_hard_solve(record, models, kappa_rel, eps, max_iter, warm, t):
     """:func:`gfobench.solvers.newton.kernels.barrier_solve` for a grasp of two hard
-    contacts (same arguments and returns: (code, t, V, steps, κ̄)) as scalar code in
-    the coordinate y of ker G (module docstring); codes OPTIMAL, NOT_IN_OMEGA (t the
-    minimizer of V_κ̄) and OUTSIDE_RANGE (t NaN) here, everything else from
-    ``barrier_solve`` itself."""
+    contacts (same arguments and returns: the forces into t (6,), (code, V, steps, κ̄)
+    returned) as scalar code in the coordinate y of ker G (module docstring); codes
+    OPTIMAL, NOT_IN_OMEGA (t the minimizer of V_κ̄) and OUTSIDE_RANGE (t NaN) here,
+    everything else from ``barrier_solve`` itself."""
     ok, residual = two_hard_residual(record)
     if not ok or warm.shape[0] != 0:
-        return kernels.barrier_solve(record, models, kappa_rel, eps, max_iter, warm)
+        return kernels.barrier_solve(record, models, kappa_rel, eps, max_iter, warm, t)
     X = np.empty(ROWS * BLOCK)
     setup_from_record(record, X, kappa_rel)
     kappa = X[KAPPA * BLOCK]
-    t = np.empty(6)
     if residual > equilibrium.RANGE_TOL:
         t[:] = np.nan
-        return kernels.OUTSIDE_RANGE, t, np.nan, 0, kappa
+        return kernels.OUTSIDE_RANGE, np.nan, 0, kappa
     ok, y, V, steps = minimize_y(center(X), X, eps, max_iter)
     if not ok:
-        return kernels.barrier_solve(record, models, kappa_rel, eps, max_iter, warm)
+        return kernels.barrier_solve(record, models, kappa_rel, eps, max_iter, warm, t)
     forces_at(y, X, t)
     top, _ = _max_sigma(y, X, 0)
-    return (kernels.OPTIMAL if top < -kappa else kernels.NOT_IN_OMEGA), t, V, steps, kappa
+    return (kernels.OPTIMAL if top < -kappa else kernels.NOT_IN_OMEGA), V, steps, kappa
