@@ -124,8 +124,8 @@ def test_phi_derivatives_and_bound(kappa, seed):
 def test_the_hard_contacts_closed_form_cost_is_the_general_one(seed, kappa):
     """cost.hard_cost_at (the Newton kernels' and the batch lanes' hard contact) against
     contact_cost_at on σ and its derivatives from sigma.hard_at: the same value, gradient
-    and Hessian to rounding, inside the cones, on their quadratic pieces (σ ≥ −κ) and
-    outside them (κ = 0: +∞, and the same NaN where the general form has one)."""
+    and Hessian to rounding, inside the cones and on their quadratic pieces (σ ≥ −κ);
+    outside them at κ = 0 the same value, +∞ (the derivatives are not compared there)."""
     rng = np.random.default_rng(seed)
     n = rng.normal(size=3)
     n /= np.linalg.norm(n)
