@@ -18,7 +18,7 @@ from gfobench.problems.conic import certificate_from_duals
 from gfobench.problems.contacts import CONSTRAINTS, friction_alpha
 from gfobench.problems.cost import contact_cost_at, hard_cost_at, phi
 from gfobench.problems.evaluate import barrier_cost
-from gfobench.problems.grasp import RECORD_FIELDS, split_records
+from gfobench.problems.grasp import RECORD_FIELDS, Grasp, record_length, split_records
 
 # -- σ: gradients and Hessians against central differences ------------------------------
 
@@ -270,13 +270,35 @@ def test_twodisk_rest_optimum_is_the_pure_squeeze():
 
 
 # -- the grasp's record ------------------------------------------------------------------
+def test_a_grasp_copies_the_arrays_it_is_built_from():
+    """Grasp(...) keeps no reference to its arguments: changing them afterwards changes
+    nothing; every array is read-only, models int64; a field of the wrong shape is a
+    ValueError."""
+    base = instances.build("fivefinger")
+    given = {name: np.array(getattr(base, name)) for name, _, _ in RECORD_FIELDS}
+    models = np.array(base.models)
+    grasp = Grasp(name="copy", models=models, **given)
+    assert grasp == Grasp(name="copy", models=base.models, **{
+        name: getattr(base, name) for name, _, _ in RECORD_FIELDS})
+    for array in (models, *given.values()):
+        array[...] = 0
+    assert np.array_equal(grasp.record, base.record, equal_nan=True)
+    assert np.array_equal(grasp.models, base.models)
+    assert grasp.models.dtype == np.int64 and not grasp.models.flags.writeable
+    assert grasp.structure == tuple(base.models.tolist())
+    with pytest.raises(ValueError):
+        Grasp(name="bad", models=base.models, **given | {"fmin": given["fmin"][:-1]})
+    with pytest.raises(ValueError):
+        Grasp(name="bad", models=np.stack([base.models, base.models]), **given)
+
+
 @settings(max_examples=50)
 @given(grasp=grasps())
 def test_a_grasp_record_holds_every_float_field(grasp):
     """Grasp.record is one read-only block whose views are the float fields, in
     RECORD_FIELDS order; stacked records split back into them; copies rebuild it."""
     assert not grasp.record.flags.writeable
-    assert grasp.record.size == 13 * grasp.n_contacts + 9
+    assert grasp.record.size == 13 * grasp.n_contacts + 9 == record_length(grasp.n_contacts)
     stacked = split_records(np.stack([np.zeros_like(grasp.record), grasp.record]),
                             grasp.n_contacts)
     for name, _, _ in RECORD_FIELDS:

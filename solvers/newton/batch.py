@@ -28,7 +28,7 @@ import pandas as pd
 from gfobench.problems import Grasp
 from gfobench.problems.check import SETTINGS_TOL
 from gfobench.problems.contacts import HARD
-from gfobench.problems.grasp import RECORD_FIELDS, split_records
+from gfobench.problems.grasp import RECORD_FIELDS, record_length, split_records
 
 from ..frames import force_columns, force_rows
 from . import batch_kernels, hard_lane_kernels, kernels, lane_kernels
@@ -150,7 +150,7 @@ def solve_arrays(models, positions, normals, mu, fmin, fmax, weights, torsion, r
         return _run(kernel, arrays, models, settings, options)
     # the records, field by field through their views: one pass over each of the
     # caller's arrays, contiguous or not
-    records = np.empty((N, 13 * n + 9))
+    records = np.empty((N, record_length(n)))
     for view, array in zip(split_records(records, n).values(), arrays, strict=True):
         view[...] = array
     return _run(kernel, [records], models, settings, options)
