@@ -364,8 +364,9 @@ def barrier_solve(record, models, kappa_rel, eps, max_iter, warm, t):
     """:func:`barrier_core` on a grasp's record (one argument for its ten float fields,
     because numba's dispatch costs per argument) with its own workspace; the forces into
     t (len(t),), the caller's array, unchecked. Returns (code, V, steps, κ̄): scalars only,
-    since the entry point boxes a returned array through Python (≈ 0.8 µs; the
-    certificate of a wrench outside range(G) is the caller's,
+    since the entry point boxes a returned array through Python (a six-number kernel took
+    2.23 µs a call returning its array against 1.44 µs writing into the caller's,
+    docs/newton.md; the certificate of a wrench outside range(G) is the caller's,
     :func:`gfobench.solvers.common.range_certificate`)."""
     n = models.shape[0]
     positions, normals, mu, fmin, fmax, weights, torsion, reference_point, wrench = \

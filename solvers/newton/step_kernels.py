@@ -19,7 +19,7 @@ literal size in small loops of their own (the same sums in the same order).
 import numpy as np
 
 from gfobench.problems._jit import njit
-from gfobench.problems.contacts import COMPONENTS, HARD, SOFT
+from gfobench.problems.contacts import HARD, SOFT
 
 from .layout_kernels import (
     GEO_MODELS,
@@ -561,6 +561,29 @@ def null_basis(GrT, A):
 
 
 @njit(inline=True)
+def _reduced_share(Hb, i, d, o, A, dk, g, Y, R, y):
+    """Contact i's share of the reduced system (d its block's size, o its offset in t):
+    Y = H_i A_i (A_i rows o … o + d − 1 of A), A_iᵀ Y added to the lower triangle of R
+    (dk × dk) and −A_iᵀ g_i to y (dk,)."""
+    for a in range(d):
+        for k in range(dk):
+            v = 0.0
+            for b in range(d):
+                v += Hb[i, a, b] * A[o + b, k]
+            Y[a, k] = v
+    for k in range(dk):
+        v = 0.0
+        for a in range(d):
+            v -= A[o + a, k] * g[o + a]
+        y[k] += v
+        for q in range(k + 1):
+            v = 0.0
+            for a in range(d):
+                v += A[o + a, k] * Y[a, q]
+            R[k, q] += v
+
+
+@njit(inline=True)
 def null_space_step(g, Hb, A, dk, geo, work):
     """The Newton step Δt = −A (Aᵀ H A)⁻¹ Aᵀ g on {G t + w = 0} through the dk×dk reduced
     Hessian in the basis A (m, dk) of ker G (:func:`null_basis`, dk ≤ r ≤ 6): O(m dk²),
@@ -577,24 +600,13 @@ def null_space_step(g, Hb, A, dk, geo, work):
         for q in range(dk):
             R[k, q] = 0.0
     for i in range(models.shape[0]):
-        di = COMPONENTS[models[i]]
-        o = offsets[i]
-        for a in range(di):
-            for k in range(dk):
-                v = 0.0
-                for b in range(di):
-                    v += Hb[i, a, b] * A[o + b, k]
-                Y[a, k] = v
-        for k in range(dk):
-            v = 0.0
-            for a in range(di):
-                v -= A[o + a, k] * g[o + a]
-            y[k] += v
-            for q in range(k + 1):
-                v = 0.0
-                for a in range(di):
-                    v += A[o + a, k] * Y[a, q]
-                R[k, q] += v
+        # hard and soft blocks with their literal sizes, which the compiler unrolls
+        if models[i] == HARD:
+            _reduced_share(Hb, i, 3, offsets[i], A, dk, g, Y, R, y)
+        elif models[i] == SOFT:
+            _reduced_share(Hb, i, 4, offsets[i], A, dk, g, Y, R, y)
+        else:
+            _reduced_share(Hb, i, 1, offsets[i], A, dk, g, Y, R, y)
     ok = _schur_cholesky(R, dk)
     _schur_solve(R, dk, y)
     lam2 = 0.0
