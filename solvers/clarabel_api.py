@@ -30,7 +30,7 @@ from .base import Settings
 
 
 def clarabel_settings(settings: Settings | None = None, *, tol: float | None = None,
-                      time_limit: float | None = None, presolve: bool = True,
+                      time_limit: float | None = None,
                       native: Mapping[str, object] | None = None) -> clarabel.DefaultSettings:
     """Clarabel's settings, quiet (``verbose`` off).
 
@@ -41,8 +41,6 @@ def clarabel_settings(settings: Settings | None = None, *, tol: float | None = N
     tol : every tolerance of Clarabel's row of the accuracy table at this one value (a
         fixed accuracy that does not move with the levels); not with ``settings``.
     time_limit : the time limit [s]; None: none (infinite).
-    presolve : Clarabel's presolve; off where a solver is updated with new data (Clarabel
-        allows data updates only without it).
     native : the caller's own settings by Clarabel's names, set last.
 
     Returns
@@ -53,7 +51,6 @@ def clarabel_settings(settings: Settings | None = None, *, tol: float | None = N
         raise ValueError("give the accuracy level or one tolerance, not both")
     options = clarabel.DefaultSettings()
     options.verbose = False
-    options.presolve_enable = presolve
     if settings is not None:
         tolerances = backend_settings.tolerances("clarabel", settings)
     elif tol is not None:

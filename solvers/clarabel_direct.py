@@ -11,12 +11,19 @@ Clarabel solves ``min ½xᵀPx + qᵀx  s.t.  A x + z = b,  z ∈ K`` (here P = 
   ``(τ, z, 1) ∈ K_pow(1/3)`` (τ^(1/3) z^(2/3) ≥ 1), and the same dimensionless cost
   as ``barrier:clarabel``, Σ ω_ij/2 · τ_ij = f²·V_0 (the objective reported is V_0).
 
-Each solver instance keeps one Clarabel solver per grasp structure and accuracy level
-(presolve off, so that Clarabel allows data updates): a new wrench on the same structure
-only updates b's equality rows (−wr) and the time limit, skipping the setup (KKT
-structure, symbolic factorization). Clarabel has no warm start; ``warm_start`` is
-ignored. Clarabel's own options ``max_iter`` and ``equilibrate_enable`` pass through.
-The margin's dual z gives the infeasibility certificate
+Each solver instance keeps the conic data per grasp structure and accuracy level: a new
+wrench on the same structure only changes b's equality rows (−wr), and a Clarabel solver
+is set up afresh on the kept data for every solve. Clarabel's own data update
+(``update(b=…)``, with its presolve off) would skip that setup, but its answer then
+depends on the b the solver was set up with: on the soft-finger grasp
+``cylinder-soft-n12-s7499`` at load ratio 0.99, set up at ratio 0.3 and updated, it ended
+AlmostSolved at the strict ``tol_feas`` where a fresh setup ends Solved, and at the
+level's own tolerance V_0 fell 3.7e-5 below the optimum with an equilibrium residual of
+1.4e-6 N (2.3e-8 fresh). A benchmark's answer must not depend on what its solver solved
+before. Clarabel has no warm start; ``warm_start`` is ignored. Clarabel's own options
+``max_iter`` and ``equilibrate_enable`` pass through. Times: ``setup_time_s`` = building
+the conic data (when not kept) and Clarabel's setup, ``solve_time_s`` = Clarabel's own
+``solve_time``. The margin's dual z gives the infeasibility certificate
 (:func:`gfobench.problems.conic.certificate_from_duals`).
 """
 
@@ -43,25 +50,31 @@ OUTCOME = {"Solved": "solved", "PrimalInfeasible": "infeasible", "MaxTime": "tim
 
 @dataclass
 class ClarabelModel:
-    """One Clarabel solver for one grasp structure and accuracy level.
+    """Clarabel's problem for one grasp structure and accuracy level (``min ½xᵀPx + qᵀx
+    s.t. A x + z = b, z ∈ cones``).
 
     Attributes
     ----------
-    solver : the ``clarabel.DefaultSolver``; data : the grasp's conic data.
-    b : (rows,) the full right-hand side (the data's rows, then any extra rows).
-    settings : its ``clarabel.DefaultSettings``.
+    P, q, A, cones : the problem's data but b (x of length P.shape[0]).
+    b : (rows,) the full right-hand side (the data's rows, then any extra rows); its
+        equality rows are the current wrench's.
+    data : the grasp's conic data;  settings : the ``clarabel.DefaultSettings``.
     objective_scale : the formulation's objective is this times Clarabel's qᵀx.
     """
 
-    solver: clarabel.DefaultSolver
-    data: ConicData
+    P: sp.csc_matrix
+    q: np.ndarray
+    A: sp.csc_matrix
+    cones: list
     b: np.ndarray
+    data: ConicData
     settings: clarabel.DefaultSettings
     objective_scale: float
 
 
 class _ClarabelSolver(Solver):
-    """Shared machinery: the per-structure cache, the update and the status mapping."""
+    """Shared machinery: the per-structure cache of the data, the solve and the status
+    mapping."""
 
     backend = "clarabel-direct"
     backends = {"clarabel-direct": CLARABEL}
@@ -89,31 +102,30 @@ class _ClarabelSolver(Solver):
         built = model is None
         if built:
             P, q, A, b, cones, data, objective_scale = self._problem(grasp)
-            options = clarabel_settings(settings, time_limit=time_limit, presolve=False,
+            options = clarabel_settings(settings, time_limit=time_limit,
                                         native=self.native_options())
             options.tol_feas = self.tol_feas.get(settings, options.tol_feas)
-            model = self._models.put(key, ClarabelModel(
-                clarabel.DefaultSolver(P, q, A, b, cones, options), data, b, options,
-                objective_scale))
+            model = self._models.put(key, ClarabelModel(P, q, A, cones, b, data, options,
+                                                        objective_scale))
         else:
             model.b[: model.data.eq_rows] = -np.asarray(grasp.equilibrium.wr)
             model.settings.time_limit = float("inf") if time_limit is None \
                 else float(time_limit)
-            model.solver.update(b=model.b, settings=model.settings)
+        solver = clarabel.DefaultSolver(model.P, model.q, model.A, model.b, model.cones,
+                                        model.settings)
         setup = time.perf_counter() - start
-        solution = model.solver.solve()
+        solution = solver.solve()
         iterations, solve_time = int(solution.iterations), float(solution.solve_time)
         level = backend_settings.tolerances("clarabel", settings)["tol_feas"]
         if str(solution.status) == "AlmostSolved" and model.settings.tol_feas < level:
             # the stricter feasibility could not be reached: the answer at the level's own
             # (judged by the checker and the reference like any other)
             tighter, model.settings.tol_feas = model.settings.tol_feas, level
-            model.solver.update(settings=model.settings)
-            solution = model.solver.solve()
+            solver.update(settings=model.settings)
+            solution = solver.solve()
             iterations += int(solution.iterations)
             solve_time += float(solution.solve_time)
             model.settings.tol_feas = tighter
-            model.solver.update(settings=model.settings)
         raw = str(solution.status)
         x = np.asarray(solution.x)
         fields = {

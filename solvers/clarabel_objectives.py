@@ -1,9 +1,10 @@
 """The literature's objectives on exact cones through Clarabel's own API:
 ``{minmax-normal,minmax-force,total-normal,min-norm}:clarabel-direct``.
 
-The machinery is :mod:`gfobench.solvers.clarabel_direct`'s (one Clarabel solver per
-structure and accuracy level, presolve off, a new wrench an update of b) on the conic data with
-σ_ij(t) ≤ 0 and no margin variable; Clarabel solves ``min ½xᵀPx + qᵀx``:
+The machinery is :mod:`gfobench.solvers.clarabel_direct`'s (the conic data kept per
+structure and accuracy level, a new wrench a new b, Clarabel set up afresh for every
+solve) on the conic data with σ_ij(t) ≤ 0 and no margin variable; Clarabel solves
+``min ½xᵀPx + qᵀx``:
 
 * ``minmax-normal``: x = (t, τ), q = e_τ, the data's ``bound="normal"`` rows.
 * ``minmax-force``: x = (t, τ), q = e_τ, ``bound="force"`` (one more SOC per contact).

@@ -16,6 +16,7 @@ from dataclasses import fields
 from importlib import metadata
 from pathlib import Path
 
+import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
@@ -25,7 +26,7 @@ from gfobench.benchmarks import solver_docs, store
 from gfobench.benchmarks.cli import app
 from gfobench.benchmarks.rows import ResultRow
 from gfobench.problems import instances
-from gfobench.solvers import get, registry
+from gfobench.solvers import available, get, registry
 from gfobench.solvers.base import Backend, Solver
 from gfobench.solvers.clarabel_direct import ClarabelMargin
 from gfobench.solvers.options import Option, OptionError, expand, spec_text
@@ -200,6 +201,32 @@ def test_run_records_the_packages_the_classes_declare():
 
 
 # -- one result record -----------------------------------------------------------------
+
+
+#: the solvers documented to start from their previous solution (SCS's own warm start:
+#: solvers/scs_direct.py)
+STARTS_FROM_THE_LAST = {"margin:scs-direct"}
+
+
+def test_an_answer_does_not_depend_on_what_the_solver_object_solved_before():
+    """Every installed solver but those of STARTS_FROM_THE_LAST gives a fresh solver
+    object's answer, to the bit, after solving the same grasp under another load first:
+    a model cache changes the data, never the answer. The Clarabel-direct ids once kept
+    Clarabel's own data update, whose answer depends on the b it was set up with (forces
+    apart by up to 7.1e-5 N)."""
+    first, then = instances.build("sphere-n8-s1-lr0.3"), instances.build("sphere-n8-s1-lr0.99")
+    moved = []
+    for solver_id in sorted(set(available()) - STARTS_FROM_THE_LAST):
+        fresh = get(solver_id).solve(then)
+        reused = get(solver_id)
+        reused.solve(first)
+        again = reused.solve(then)
+        same_forces = (fresh.forces is None and again.forces is None) or (
+            fresh.forces is not None and again.forces is not None
+            and np.array_equal(fresh.forces, again.forces))
+        if fresh.status != again.status or not same_forces:
+            moved.append(solver_id)
+    assert moved == []
 
 
 def test_the_result_record_is_the_stored_columns():
