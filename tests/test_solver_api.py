@@ -1,8 +1,9 @@
 """The solver API: facts declared on the classes and checked at registration, typed
 options refused in one line, backend options that reach the backend, the spec grammar and
 its grids through ``run``, a plug-in solver registered through the ``gfobench.solvers``
-entry-point group and run through ``solve``, ``run``, ``report`` and ``check``, the one
-result record, and the generated tables of ``docs/solvers.md``."""
+entry-point group and run through ``solve``, ``run``, ``report`` and ``check``, answers
+that do not depend on what a solver object solved before, the one result record, and the
+generated tables of ``docs/solvers.md``."""
 
 from __future__ import annotations
 
@@ -200,9 +201,7 @@ def test_run_records_the_packages_the_classes_declare():
     assert {"clarabel", "highspy", "casadi", "osqp", "numba", "cvxpy"} <= set(packages())
 
 
-# -- one result record -----------------------------------------------------------------
-
-
+# -- a solver object's history ----------------------------------------------------------
 #: the solvers documented to start from their previous solution (SCS's own warm start:
 #: solvers/scs_direct.py)
 STARTS_FROM_THE_LAST = {"margin:scs-direct"}
@@ -229,6 +228,7 @@ def test_an_answer_does_not_depend_on_what_the_solver_object_solved_before():
     assert moved == []
 
 
+# -- one result record -----------------------------------------------------------------
 def test_the_result_record_is_the_stored_columns():
     names = [f.name for f in fields(ResultRow)]
     assert set(names) <= set(store.RESULTS_COLUMNS)
