@@ -161,6 +161,60 @@ def hard_cost_at(p0, p1, p2, n0, n1, n2, alpha, fmin, fmax, w0, w1, w2, kappa):
     return w0 * f0 + w1 * f1 + w2 * f2, g0, g1, g2, H00, H10, H20, H11, H21, H22
 
 
+@njit(inline=True)
+def soft_cost_at(p0, p1, p2, m, n0, n1, n2, alpha, fmin, fmax, e, w0, w1, w2, kappa):
+    """Σ_j ω_j φ_κ(σ_j) of one soft-finger contact at x = (p, m), with its gradient and
+    Hessian in x: what :func:`contact_cost_at` gives with σ and its derivatives from
+    :func:`gfobench.problems.sigma.soft_at` (to rounding), in closed form.
+
+    p0, p1, p2 : the force p [N];  m : the torsional moment about n [N·m];  n0, n1, n2 :
+    the unit inward normal;  alpha : α;  fmin, fmax : [N];  e : μ_τ/μ [m];  w0, w1, w2 :
+    the weights ω_j;  kappa : κ [N].
+
+    With u = p/‖p‖, ρ = ‖(p, m/e)‖ and q = (p/ρ, m/(e²ρ)) the three σ have the gradients
+    (u, 0), (−n, 0), αq − (n, 0) and the Hessians (I − uuᵀ)/‖p‖ on the p block, 0 and
+    α(M − qqᵀ)/ρ with M = diag(1, 1, 1, 1/e²), so the gradient is Σ_j ω_j φ'_j ∂σ_j and
+    the Hessian Σ_j ω_j φ''_j ∂σ_j ∂σ_jᵀ plus those curvatures weighted by ω_j φ'_j.
+
+    Returns
+    -------
+    (V, g0, g1, g2, g3, H00, H10, H20, H30, H11, H21, H31, H22, H32, H33): the cost, the
+    gradient and the lower triangle of the symmetric 4×4 Hessian (+∞ or NaN outside the
+    interior when κ = 0; NaN derivatives at p = 0).
+    """
+    r = np.sqrt(p0 * p0 + p1 * p1 + p2 * p2)
+    me = m / e
+    rho = np.sqrt(r * r + me * me)
+    u0, u1, u2 = p0 / r, p1 / r, p2 / r
+    q0, q1, q2, q3 = p0 / rho, p1 / rho, p2 / rho, me / (e * rho)
+    pn = p0 * n0 + p1 * n1 + p2 * n2
+    f0, a0, h0 = phi_inline(r - fmax, kappa)
+    f1, a1, h1 = phi_inline(fmin - pn, kappa)
+    f2, a2, h2 = phi_inline(alpha * rho - pn, kappa)
+    a0, a1, a2 = w0 * a0, w1 * a1, w2 * a2
+    h0, h1, h2 = w0 * h0, w1 * h1, w2 * h2
+    an = a1 + a2
+    aq = alpha * a2
+    g0 = a0 * u0 - an * n0 + aq * q0
+    g1 = a0 * u1 - an * n1 + aq * q1
+    g2 = a0 * u2 - an * n2 + aq * q2
+    g3 = aq * q3
+    d0, d1, d2, d3 = alpha * q0 - n0, alpha * q1 - n1, alpha * q2 - n2, alpha * q3
+    c, k = a0 / r, aq / rho
+    H00 = h0 * u0 * u0 + h1 * n0 * n0 + h2 * d0 * d0 + c * (1.0 - u0 * u0) + k * (1.0 - q0 * q0)
+    H10 = h0 * u1 * u0 + h1 * n1 * n0 + h2 * d1 * d0 - c * u1 * u0 - k * q1 * q0
+    H20 = h0 * u2 * u0 + h1 * n2 * n0 + h2 * d2 * d0 - c * u2 * u0 - k * q2 * q0
+    H11 = h0 * u1 * u1 + h1 * n1 * n1 + h2 * d1 * d1 + c * (1.0 - u1 * u1) + k * (1.0 - q1 * q1)
+    H21 = h0 * u2 * u1 + h1 * n2 * n1 + h2 * d2 * d1 - c * u2 * u1 - k * q2 * q1
+    H22 = h0 * u2 * u2 + h1 * n2 * n2 + h2 * d2 * d2 + c * (1.0 - u2 * u2) + k * (1.0 - q2 * q2)
+    H30 = h2 * d3 * d0 - k * q3 * q0
+    H31 = h2 * d3 * d1 - k * q3 * q1
+    H32 = h2 * d3 * d2 - k * q3 * q2
+    H33 = h2 * d3 * d3 + k * (1.0 / (e * e) - q3 * q3)
+    return (w0 * f0 + w1 * f1 + w2 * f2, g0, g1, g2, g3, H00, H10, H20, H30, H11, H21, H31,
+            H22, H32, H33)
+
+
 @njit
 def contact_cost_dkappa_at(S, D, W, i, J, d, kappa, out, o):
     """∂²V_κ/∂x∂κ of contact i, Σ_j ω_ij ∂φ'_κ(σ_j)/∂κ · ∂σ_j/∂x, written into

@@ -16,7 +16,7 @@ from gfobench.problems import instances, sigma
 from gfobench.problems.check import Certificate, certificate_bound, check
 from gfobench.problems.conic import certificate_from_duals
 from gfobench.problems.contacts import CONSTRAINTS, friction_alpha
-from gfobench.problems.cost import contact_cost_at, hard_cost_at, phi
+from gfobench.problems.cost import contact_cost_at, hard_cost_at, phi, soft_cost_at
 from gfobench.problems.evaluate import barrier_cost
 from gfobench.problems.grasp import RECORD_FIELDS, Grasp, record_length, split_records
 
@@ -148,6 +148,40 @@ def test_the_hard_contacts_closed_form_cost_is_the_general_one(seed, kappa):
     assert V1 == pytest.approx(V, rel=1e-13, abs=0.0)
     np.testing.assert_allclose(g1, g, rtol=0, atol=1e-13 * (1.0 + np.max(np.abs(g))))
     np.testing.assert_allclose(Hb1, Hb[0, :3, :3], rtol=0, atol=1e-13 * scale)
+
+
+@settings(max_examples=200)
+@given(seed=st.integers(0, 2**32 - 1), kappa=st.sampled_from([0.0, 1e-3, 0.05, 1.0]))
+def test_the_soft_contacts_closed_form_cost_is_the_general_one(seed, kappa):
+    """cost.soft_cost_at (the Newton kernels' soft contact) against contact_cost_at on σ and
+    its derivatives from sigma.soft_at, in x = (p, m): the same value, gradient and 4×4
+    Hessian to rounding, inside the cones and on their quadratic pieces; outside them at
+    κ = 0 the same value, +∞ (the derivatives are not compared there)."""
+    rng = np.random.default_rng(seed)
+    n = rng.normal(size=3)
+    n /= np.linalg.norm(n)
+    p = rng.uniform(0.1, 12.0) * (n + rng.uniform(0.0, 1.5) * rng.normal(size=3))
+    mu = rng.uniform(0.1, 1.5)
+    alpha, e = friction_alpha(mu), rng.uniform(1e-3, 1e-2) / mu
+    m = rng.uniform(-1.0, 1.0) * e * np.linalg.norm(p)
+    fmin, fmax = rng.uniform(0.0, 2.0), rng.uniform(4.0, 15.0)
+    w = rng.uniform(0.2, 3.0, 3)
+    S, D, H = np.zeros(3), np.zeros((3, 4)), np.zeros((3, 4, 4))
+    sigma.soft_at(*p, m, *n, alpha, fmin, fmax, e, S, D, H)
+    g, Hb = np.zeros(4), np.zeros((1, 4, 4))
+    V = contact_cost_at(S, D, H, w[None], 0, 3, 4, kappa, g, 0, Hb)
+    V1, *rest = soft_cost_at(*p, m, *n, alpha, fmin, fmax, e, *w, kappa)
+    H00, H10, H20, H30, H11, H21, H31, H22, H32, H33 = rest[4:]
+    g1 = np.array(rest[:4])
+    Hb1 = np.array([[H00, H10, H20, H30], [H10, H11, H21, H31], [H20, H21, H22, H32],
+                    [H30, H31, H32, H33]])
+    if not np.isfinite(V):
+        assert V1 == V
+        return
+    scale = 1.0 + np.max(np.abs(Hb[0]))
+    assert V1 == V
+    np.testing.assert_allclose(g1, g, rtol=0, atol=1e-13 * (1.0 + np.max(np.abs(g))))
+    np.testing.assert_allclose(Hb1, Hb[0], rtol=0, atol=1e-13 * scale)
 
 
 # -- equilibrium -------------------------------------------------------------------------

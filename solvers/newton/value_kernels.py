@@ -12,6 +12,7 @@ from gfobench.problems.cost import (
     contact_cost_dkappa_at,
     contact_value_at,
     hard_cost_at,
+    soft_cost_at,
 )
 from gfobench.problems.sigma import (
     frictionless_at,
@@ -97,14 +98,36 @@ def hard_derivatives(i, t, kappa, geo, g, Hb):
 
 
 @njit(inline=True)
+def soft_derivatives(i, t, kappa, geo, g, Hb):
+    """The cost of soft contact i at t, its gradient written into g[o : o + 4] and its
+    Hessian block into Hb[i, :4, :4] (o its offset in t), by the closed form
+    :func:`gfobench.problems.cost.soft_cost_at`."""
+    models, offsets, normals, alpha, fmin, fmax, e, weights = geo
+    o = offsets[i]
+    (V, g[o], g[o + 1], g[o + 2], g[o + 3], H00, H10, H20, H30, H11, H21, H31, H22, H32,
+     H33) = soft_cost_at(t[o], t[o + 1], t[o + 2], t[o + 3], normals[i, 0], normals[i, 1],
+                         normals[i, 2], alpha[i], fmin[i], fmax[i], e[i], weights[i, 0],
+                         weights[i, 1], weights[i, 2], kappa)
+    put_block(Hb, i, H00, H10, H20, H11, H21, H22)
+    Hb[i, 3, 0] = Hb[i, 0, 3] = H30
+    Hb[i, 3, 1] = Hb[i, 1, 3] = H31
+    Hb[i, 3, 2] = Hb[i, 2, 3] = H32
+    Hb[i, 3, 3] = H33
+    return V
+
+
+@njit(inline=True)
 def barrier_derivatives(t, kappa, geo, scr, g, Hb):
-    """V_κ(t), with its gradient written into g (m,) and its Hessian blocks into Hb."""
+    """V_κ(t), with its gradient written into g (m,) and its Hessian blocks into Hb (hard
+    and soft contacts in closed form, frictionless ones through σ's derivatives)."""
     models, offsets, weights = geo[GEO_MODELS], geo[GEO_OFFSETS], geo[GEO_WEIGHTS]
     S, D, H = scr
     V = 0.0
     for i in range(models.shape[0]):
         if models[i] == HARD:
             V += hard_derivatives(i, t, kappa, geo, g, Hb)
+        elif models[i] == SOFT:
+            V += soft_derivatives(i, t, kappa, geo, g, Hb)
         else:
             J = contact_sigma(i, t, geo, S, D, H)
             V += contact_cost_at(S, D, H, weights, i, J, COMPONENTS[models[i]], kappa, g,
