@@ -17,7 +17,7 @@ kernels and the batch lanes). All are numba-compatible.
 import numpy as np
 
 from ._jit import njit
-from .sigma import hard_rows
+from .sigma import hard_rows, soft_rows
 
 #: default relative margin κ_rel (κ = κ_rel · min fmin; the paper's 1e-2 N at fmin = 1 N)
 KAPPA_REL = 1e-2
@@ -187,10 +187,10 @@ def soft_cost_at(p0, p1, p2, m, n0, n1, n2, alpha, fmin, fmax, e, w0, w1, w2, ka
     rho = np.sqrt(r * r + me * me)
     u0, u1, u2 = p0 / r, p1 / r, p2 / r
     q0, q1, q2, q3 = p0 / rho, p1 / rho, p2 / rho, me / (e * rho)
-    pn = p0 * n0 + p1 * n1 + p2 * n2
-    f0, a0, h0 = phi_inline(r - fmax, kappa)
-    f1, a1, h1 = phi_inline(fmin - pn, kappa)
-    f2, a2, h2 = phi_inline(alpha * rho - pn, kappa)
+    s0, s1, s2 = soft_rows(r, rho, p0 * n0 + p1 * n1 + p2 * n2, alpha, fmin, fmax)
+    f0, a0, h0 = phi_inline(s0, kappa)
+    f1, a1, h1 = phi_inline(s1, kappa)
+    f2, a2, h2 = phi_inline(s2, kappa)
     a0, a1, a2 = w0 * a0, w1 * a1, w2 * a2
     h0, h1, h2 = w0 * h0, w1 * h1, w2 * h2
     an = a1 + a2

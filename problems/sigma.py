@@ -79,9 +79,14 @@ def soft_values_at(p0, p1, p2, m, n0, n1, n2, alpha, fmin, fmax, e, S):
     r = np.sqrt(p0 * p0 + p1 * p1 + p2 * p2)
     pn = p0 * n0 + p1 * n1 + p2 * n2
     me = m / e
-    S[0] = r - fmax
-    S[1] = fmin - pn
-    S[2] = alpha * np.sqrt(r * r + me * me) - pn
+    S[0], S[1], S[2] = soft_rows(r, np.sqrt(r * r + me * me), pn, alpha, fmin, fmax)
+
+
+@njit(inline=True)
+def soft_rows(r, rho, pn, alpha, fmin, fmax):
+    """The three σ of a soft-finger contact from r = ‖p‖, ρ = ‖(p, m/e)‖ and pn = n·p [N],
+    as a tuple (for the closed-form cost, :func:`gfobench.problems.cost.soft_cost_at`)."""
+    return r - fmax, fmin - pn, alpha * rho - pn
 
 
 @njit
