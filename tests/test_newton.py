@@ -194,8 +194,10 @@ def test_the_loose_phase_leaves_the_minimizer_of_v_kappa_unchanged(name):
     fmin = float(np.min(grasp.fmin))
     kappa = 1e-2 * fmin
     loose = start.copy()
-    steps = kernels.loose_phase(loose, kappa, kernels.LOOSE_KAPPA * fmin, 200, geo, GrT, wr,
-                          kernels.make_scratch(), kernels.make_work(grasp.n_contacts, grasp.size))
+    work = kernels.make_work(grasp.n_contacts, grasp.size)
+    dk = kernels.null_basis(GrT, work[kernels.W_BASIS])
+    steps = kernels.loose_phase(loose, kappa, kernels.LOOSE_KAPPA * fmin, 200, geo, GrT, wr, dk,
+                                kernels.make_scratch(), work)
     outside = kernels.max_sigma(start, geo, kernels.make_scratch()) >= -kappa
     assert (steps > 0) == outside
     direct = start.copy()

@@ -141,13 +141,27 @@ def test_the_tracker_reads_any_float64_row_and_refuses_the_rest():
         assert np.array_equal(tracker.update(column), same.update(column.copy()))
 
 
-def test_the_flat_work_has_the_slots_of_make_work():
+def test_the_work_slots_are_disjoint_views_of_one_buffer():
+    """make_work's slots (work_from on one buffer of work_size floats, the layout the
+    tracker's flat state shares) have the shapes make_work's docstring gives, start on
+    aligned offsets and share no float: each filled with its own number reads back whole."""
     from gfobench.solvers.newton import kernels
 
-    for n, m in ((1, 1), (2, 6), (3, 10), (5, 15), (8, 24)):
-        flat = kernels.work_from(np.zeros(kernels.work_size(n, m)), n, m)
-        separate = kernels.make_work(n, m)
-        assert [a.shape for a in flat] == [a.shape for a in separate]
+    for n, m in ((1, 1), (2, 6), (3, 10), (4, 12), (5, 15), (8, 24)):
+        shapes = [(m,), (m,), (n, 4, 4), (n, 4, 4), (m,), (m,), (m,), (6, 6), (6,), (6,),
+                  (6,), (6,), (4, 6), (4,), (4,), (m,), (m,), (6,), (6,), (6,), (6,),
+                  (m, 6 if m <= 12 else 0)]
+        assert [a.shape for a in kernels.make_work(n, m)] == shapes
+        buffer = np.zeros(kernels.work_size(n, m))
+        work = kernels.work_from(buffer, n, m)
+        assert [a.shape for a in work] == shapes
+        for k, slot in enumerate(work):
+            slot[...] = k + 1
+            assert np.shares_memory(slot, buffer) or slot.size == 0
+            offset = (slot.__array_interface__["data"][0]
+                      - buffer.__array_interface__["data"][0]) // 8
+            assert offset % kernels.WORK_ALIGN == 0
+        assert all(np.all(slot == k + 1) for k, slot in enumerate(work))
 
 
 @settings(max_examples=40, deadline=None)

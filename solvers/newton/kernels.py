@@ -172,7 +172,7 @@ def squeeze_start(geo, GrT, wr, t, q, t0, scr):
 
 # -- damped Newton on V_κ -----------------------------------------------------------------
 @njit
-def minimize(t, kappa, eps, max_iter, geo, GrT, wr, scr, work):
+def minimize(t, kappa, eps, max_iter, geo, GrT, wr, dk, scr, work):
     """Damped Newton with Armijo backtracking on V_κ over {Gr t + wr = 0}.
 
     ``t`` (m,) is a point of the affine set (V_κ finite there); it is overwritten by the
@@ -184,7 +184,9 @@ def minimize(t, kappa, eps, max_iter, geo, GrT, wr, scr, work):
     shrinking there, a full step that makes V worse beyond rounding there, or a negative
     decrement (no descent direction left) is the rounding floor. A step is accepted only
     when it lowers V. The step is :func:`null_space_step` when dim ker G ≤ rank G (small
-    grasps such as the two-disk hand, m ≤ 12), else the Schur-complement :func:`kkt_step`.
+    grasps such as the two-disk hand, m ≤ 12), else the Schur-complement :func:`kkt_step`:
+    ``dk`` is :func:`null_basis`'s answer, dim ker G with its basis in work[W_BASIS], or
+    −1 (computed once by the caller for all the minimizations of a solve).
 
     Returns
     -------
@@ -196,7 +198,6 @@ def minimize(t, kappa, eps, max_iter, geo, GrT, wr, scr, work):
     zero, c, A = work[W_ZERO], work[W_C], work[W_BASIS]
     nob[:] = 0.0
     zero[:] = 0.0
-    dk = null_basis(GrT, A)
     V = barrier_derivatives(t, kappa, geo, scr, g, Hb)
     if not np.isfinite(V):
         return BAD_START, V, 0
@@ -257,16 +258,17 @@ def minimize(t, kappa, eps, max_iter, geo, GrT, wr, scr, work):
 
 
 @njit
-def loose_phase(t, kappa, K, max_iter, geo, GrT, wr, scr, work):
+def loose_phase(t, kappa, K, max_iter, geo, GrT, wr, dk, scr, work):
     """The loose minimizations that bring a start t outside Ω^κ (max σ ≥ −κ) near the
     centre before V_κ: its stiff quadratic pieces (curvature 3/κ⁴) otherwise cost many
     Newton steps. V_K with the mild K, then K ← K/LOOSE_REDUCTION while K > κ, each to the
-    loose rule λ² ≤ 2·LOOSE·V, warm-started, until t lies in Ω^κ. t (m,) is overwritten;
+    loose rule λ² ≤ 2·LOOSE·V, warm-started, until t lies in Ω^κ (dk as :func:`minimize`
+    takes it). t (m,) is overwritten;
     returns the Newton steps spent (0 when t starts in Ω^κ). A stage that fails leaves
     the best point so far (V_κ's own minimization follows and reports)."""
     steps = 0
     while K > kappa and max_sigma(t, geo, scr) >= -kappa:
-        status, _, k = minimize(t, K, LOOSE, max_iter, geo, GrT, wr, scr, work)
+        status, _, k = minimize(t, K, LOOSE, max_iter, geo, GrT, wr, dk, scr, work)
         steps += k
         if status != CONVERGED:
             break
@@ -348,9 +350,10 @@ def reduced_core(geo, GrT, wr, kappa, eps, max_iter, warm, t_out, scr, work):
         squeeze_start(geo, GrT, wr, t, work[W_STEP], work[W_TRIAL], scr)
     if lift_zero_forces(t, geo, GrT) >= 0:
         return ZERO_FORCE, np.nan, 0, kappa
-    early = loose_phase(t, kappa, LOOSE_KAPPA * np.min(fmin), max_iter, geo, GrT, wr, scr,
-                        work)
-    status, V, steps = minimize(t, kappa, eps, max_iter, geo, GrT, wr, scr, work)
+    dk = null_basis(GrT, work[W_BASIS])
+    early = loose_phase(t, kappa, LOOSE_KAPPA * np.min(fmin), max_iter, geo, GrT, wr, dk,
+                        scr, work)
+    status, V, steps = minimize(t, kappa, eps, max_iter, geo, GrT, wr, dk, scr, work)
     steps += early
     if status != CONVERGED:
         return status, V, steps, kappa
@@ -407,7 +410,8 @@ def minimize_from(t, kappa, eps, max_iter, geo, GrT, wr):
     steps, max σ)."""
     scr = make_scratch()
     work = make_work(geo[GEO_MODELS].shape[0], t.shape[0])
-    status, V, steps = minimize(t, kappa, eps, max_iter, geo, GrT, wr, scr, work)
+    dk = null_basis(GrT, work[W_BASIS])
+    status, V, steps = minimize(t, kappa, eps, max_iter, geo, GrT, wr, dk, scr, work)
     return status, V, steps, max_sigma(t, geo, scr)
 
 
