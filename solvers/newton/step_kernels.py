@@ -509,54 +509,46 @@ def kkt_step(g, c, Hb, GrT, geo, work, b, gs, hss):
 
 
 @njit
-def _remove_components(A, k, B, count):
-    """A[:, k] ← A[:, k] minus its components along the orthonormal columns B[:, :count]
-    (classical Gram–Schmidt; B may be A itself)."""
-    m = A.shape[0]
-    for q in range(count):
-        v = 0.0
-        for a in range(m):
-            v += B[a, q] * A[a, k]
-        for a in range(m):
-            A[a, k] -= v * B[a, q]
-
-
-@njit
 def null_basis(GrT, A):
     """A[:, :m − r] ← an orthonormal basis of ker G (the complement in R^m of GrT's
     orthonormal columns) when m − r ≤ r, and return m − r; else return −1 (A untouched).
 
-    Greedy Gram–Schmidt of the unit vectors e_j: each column comes from the e_j with the
-    largest part left outside the columns so far (its squared norm is at least 1/m, so
-    two passes of orthogonalization keep it orthonormal to rounding)."""
+    The pivoted Cholesky factor of the projector P = I − Grᵀ Gr onto ker G: column k is
+    column j of P − Σ_{q<k} A_q A_qᵀ (the unit vector e_j with its parts along Gr's rows
+    and the columns so far removed, the coefficients being entries of GrT and A), for the
+    j with the largest part left, normalized. P = A Aᵀ makes A's columns orthonormal; the
+    part left is at least 1/m, so rounding leaves them orthonormal and in ker G to
+    ≈ 1e-15 (O(m r dk), no dot products in sequence: 0.68 µs at m = 12 against 2.47 µs
+    for the two-pass Gram–Schmidt it replaces, docs/newton.md)."""
     m, r = GrT.shape
     dk = m - r
     if dk > r or dk > A.shape[1]:
         return -1
+    left = np.empty(m)
+    for a in range(m):
+        v = 1.0
+        for q in range(r):
+            v -= GrT[a, q] * GrT[a, q]
+        left[a] = v
     for k in range(dk):
-        best = -1.0
         j = 0
-        for a in range(m):
-            left = 1.0
-            for q in range(r):
-                left -= GrT[a, q] * GrT[a, q]
-            for q in range(k):
-                left -= A[a, q] * A[a, q]
-            if left > best:
-                best = left
+        for a in range(1, m):
+            if left[a] > left[j]:
                 j = a
-        for a in range(m):
-            A[a, k] = 0.0
-        A[j, k] = 1.0
-        for _ in range(2):
-            _remove_components(A, k, GrT, r)
-            _remove_components(A, k, A, k)
         norm = 0.0
         for a in range(m):
-            norm += A[a, k] * A[a, k]
+            v = 1.0 if a == j else 0.0
+            for q in range(r):
+                v -= GrT[a, q] * GrT[j, q]
+            for q in range(k):
+                v -= A[a, q] * A[j, q]
+            A[a, k] = v
+            norm += v * v
         norm = np.sqrt(norm)
         for a in range(m):
             A[a, k] /= norm
+            left[a] -= A[a, k] * A[a, k]
+        left[j] = -1.0
     return dk
 
 
