@@ -518,8 +518,8 @@ def null_basis(GrT, A):
     and the columns so far removed, the coefficients being entries of GrT and A), for the
     j with the largest part left, normalized. P = A Aᵀ makes A's columns orthonormal; the
     part left is at least 1/m, so rounding leaves them orthonormal and in ker G to
-    ≈ 1e-15 (O(m r dk), no dot products in sequence: 0.68 µs at m = 12 against 2.47 µs
-    for the two-pass Gram–Schmidt it replaces, docs/newton.md)."""
+    ≈ 1e-15 (O(m r dk); one sum over the m rows per column, its norm: 0.68 µs at
+    m = 12 against 2.47 µs for the two-pass Gram–Schmidt it replaces, docs/newton.md)."""
     m, r = GrT.shape
     dk = m - r
     if dk > r or dk > A.shape[1]:
