@@ -55,6 +55,7 @@ import numpy as np
 from gfobench.problems import Grasp, instances
 from gfobench.problems.check import check
 from gfobench.problems.cost import KAPPA_REL
+from gfobench.problems.grasp import RECORD_FIELDS
 from gfobench.solvers import available, get
 from gfobench.solvers.newton import kernels
 from gfobench.solvers.newton.batch import FIELDS, solve_arrays, solve_batch
@@ -76,13 +77,17 @@ def evict_caches(buffer: np.ndarray) -> float:
     return float(buffer.sum())
 
 
-def rebuilt(grasp: Grasp) -> Grasp:
-    """A new Grasp from ``grasp``'s arrays (what a caller holding arrays must do)."""
-    return Grasp(name=grasp.name, positions=grasp.positions, normals=grasp.normals,
-                 models=grasp.models, mu=grasp.mu, fmin=grasp.fmin, fmax=grasp.fmax,
-                 weights=grasp.weights, torsion=grasp.torsion,
-                 reference_point=grasp.reference_point,
-                 external_wrench=grasp.external_wrench)
+def arrays_of(grasp: Grasp) -> dict:
+    """The arrays (as Grasp's keyword arguments) that build ``grasp`` anew: what a caller
+    that holds its grasps as arrays has before it calls."""
+    return {"name": grasp.name, "models": grasp.models,
+            **{name: getattr(grasp, name) for name, _, _ in RECORD_FIELDS}}
+
+
+def rebuilt(arrays: dict) -> Grasp:
+    """A new Grasp from a grasp's arrays (:func:`arrays_of`): what a caller holding arrays
+    must do."""
+    return Grasp(**arrays)
 
 
 def side_by_side(build, repeats: int) -> dict:
@@ -110,15 +115,15 @@ def side_by_side(build, repeats: int) -> dict:
         solver.solve(build())
     buffer = np.ones(EVICT_BYTES // 8)
 
-    def timed(grasp, make=None) -> tuple[float, int]:
+    def timed(given, make=None) -> tuple[float, int]:
         start = time.perf_counter()
-        result = newton.solve(grasp if make is None else make(grasp))
+        result = newton.solve(given if make is None else make(given))
         elapsed = time.perf_counter() - start
         assert result.status == "optimal", result.info
         return elapsed, result.iterations
 
     consecutive = [timed(build())[0] for _ in range(repeats)]
-    built = [timed(build(), rebuilt)[0] for _ in range(repeats)]
+    built = [timed(arrays_of(build()), rebuilt)[0] for _ in range(repeats)]
     evicted = []
     for _ in range(repeats):
         grasp = build()

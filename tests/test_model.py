@@ -326,6 +326,32 @@ def test_a_grasp_copies_the_arrays_it_is_built_from():
         Grasp(name="bad", models=np.stack([base.models, base.models]), **given)
 
 
+def test_a_grasps_float_fields_are_made_when_first_read():
+    """Grasp(...) makes no view of its record (a solve from the record reads none); a
+    field read is its view, made once and kept, also after unpickling; a name that is no
+    field is the usual AttributeError; with_wrenches' grasps share the base's geometry
+    arrays themselves."""
+    base = instances.build("fivefinger")
+    fields = [name for name, _, _ in RECORD_FIELDS]
+
+    def fresh():
+        return Grasp(name="lazy", models=base.models,
+                     **{name: getattr(base, name) for name in fields})
+
+    grasp = fresh()
+    assert not set(vars(grasp)) & set(fields)
+    assert grasp.normals is grasp.normals and np.shares_memory(grasp.normals, grasp.record)
+    assert np.array_equal(grasp.weights, base.weights, equal_nan=True)
+    with pytest.raises(AttributeError, match="no attribute 'nothing'"):
+        _ = grasp.nothing
+    copy = pickle.loads(pickle.dumps(fresh()))
+    assert np.shares_memory(copy.positions, copy.record) and copy == grasp
+    first, second = fresh().with_wrenches(np.ones((2, 6)))
+    assert first.positions is second.positions and first.mu is second.mu
+    assert np.array_equal(second.external_wrench, np.ones(6))
+    assert np.shares_memory(second.external_wrench, second.record)
+
+
 @settings(max_examples=50)
 @given(grasp=grasps())
 def test_a_grasp_record_holds_every_float_field(grasp):
