@@ -263,9 +263,9 @@ def loose_phase(t, kappa, K, max_iter, geo, GrT, wr, dk, scr, work):
     centre before V_κ: its stiff quadratic pieces (curvature 3/κ⁴) otherwise cost many
     Newton steps. V_K with the mild K, then K ← K/LOOSE_REDUCTION while K > κ, each to the
     loose rule λ² ≤ 2·LOOSE·V, warm-started, until t lies in Ω^κ (dk as :func:`minimize`
-    takes it). t (m,) is overwritten;
-    returns the Newton steps spent (0 when t starts in Ω^κ). A stage that fails leaves
-    the best point so far (V_κ's own minimization follows and reports)."""
+    takes it). t (m,) is overwritten; returns the Newton steps spent (0 when t starts in
+    Ω^κ). A stage that fails leaves the best point so far (V_κ's own minimization follows
+    and reports)."""
     steps = 0
     while K > kappa and max_sigma(t, geo, scr) >= -kappa:
         status, _, k = minimize(t, K, LOOSE, max_iter, geo, GrT, wr, dk, scr, work)

@@ -119,15 +119,15 @@ WORK_ALIGN = 4
 
 
 @njit(inline=True)
-def _slot(buffer, start, size):
-    """The view buffer[start : start + size] and the next aligned start."""
-    return buffer[start:start + size], start + _aligned(size)
-
-
-@njit(inline=True)
 def _aligned(size):
     """size rounded up to a multiple of :data:`WORK_ALIGN`."""
     return (size + WORK_ALIGN - 1) // WORK_ALIGN * WORK_ALIGN
+
+
+@njit(inline=True)
+def _slot(buffer, start, size):
+    """The view buffer[start : start + size] and the next aligned start."""
+    return buffer[start:start + size], start + _aligned(size)
 
 
 @njit
