@@ -83,11 +83,11 @@ def test_the_closed_form_reduction_is_the_svd_reduction(seed, load):
         grasp.G, grasp.external_wrench, grasp.scale)
     assert rank == 5
     assert abs(residual - residual_svd) <= 1e-12 * (1.0 + residual_svd)
-    X = np.empty(lane_kernels.ROWS * lane_kernels.BLOCK)
+    X = np.empty(lane_kernels.ROWS)  # one grasp's lane: stride 1
     twocontact_kernels.setup_from_record(grasp.record, X, 1e-2)
     t_p = np.empty(6)
     twocontact_kernels.forces_at(0.0, X, t_p)
-    e = X[lane_kernels.E * lane_kernels.BLOCK:][:3 * lane_kernels.BLOCK:lane_kernels.BLOCK]
+    e = X[lane_kernels.E:lane_kernels.E + 3]
     assert abs(np.linalg.norm(e) - 1.0) <= 1e-15
     assert np.allclose(grasp.G @ np.concatenate([e, -e]), 0.0, atol=1e-15)
     if not outside:

@@ -84,16 +84,17 @@ def _contact(y, ax, ay, az, ux, uy, uz, nx, ny, nz, alpha, fmin, fmax):
 
 
 @njit(inline=True)
-def _rows(y, X, l, i):
-    """:func:`_contact` for contact i of lane l (u = e for i = 0, −e for i = 1)."""
+def _rows(y, X, l, i, stride):
+    """:func:`_contact` for contact i of lane l of the lane data X, ``stride`` lanes per
+    row (u = e for i = 0, −e for i = 1)."""
     sign = 1.0 - 2.0 * i
-    p = (A + 3 * i) * BLOCK + l
-    e = E * BLOCK + l
-    n = (NRM + 3 * i) * BLOCK + l
-    return _contact(y, X[p], X[p + BLOCK], X[p + 2 * BLOCK], sign * X[e],
-                    sign * X[e + BLOCK], sign * X[e + 2 * BLOCK], X[n], X[n + BLOCK],
-                    X[n + 2 * BLOCK], X[(ALPHA + i) * BLOCK + l], X[(FMIN_ + i) * BLOCK + l],
-                    X[(FMAX_ + i) * BLOCK + l])
+    p = (A + 3 * i) * stride + l
+    e = E * stride + l
+    n = (NRM + 3 * i) * stride + l
+    return _contact(y, X[p], X[p + stride], X[p + 2 * stride], sign * X[e],
+                    sign * X[e + stride], sign * X[e + 2 * stride], X[n], X[n + stride],
+                    X[n + 2 * stride], X[(ALPHA + i) * stride + l],
+                    X[(FMIN_ + i) * stride + l], X[(FMAX_ + i) * stride + l])
 
 
 @njit(inline=True)
@@ -121,25 +122,27 @@ def _terms(s0, s1, s2, d0, d1, d2, h0, h2, w0, w1, w2, kappa):
 
 
 @njit(inline=True)
-def _max_sigma(y, X, l):
-    """max_ij σ_ij of lane l at y and the slope of its row [N, -]."""
-    s0, s1, s2, d0, d1, d2, _, _ = _rows(y, X, l, 0)
+def _max_sigma(y, X, l, stride):
+    """max_ij σ_ij of lane l (``stride`` lanes per row) at y and the slope of its row
+    [N, -]."""
+    s0, s1, s2, d0, d1, d2, _, _ = _rows(y, X, l, 0, stride)
     top, slope = _top(s0, s1, s2, d0, d1, d2, -np.inf, 0.0)
-    s0, s1, s2, d0, d1, d2, _, _ = _rows(y, X, l, 1)
+    s0, s1, s2, d0, d1, d2, _, _ = _rows(y, X, l, 1, stride)
     return _top(s0, s1, s2, d0, d1, d2, top, slope)
 
 
 @njit(inline=True)
-def _cost(y, X, l):
-    """V_κ̄ of lane l at y with its first two derivatives in y [N⁻², N⁻³, N⁻⁴]."""
-    w = W * BLOCK + l
-    kappa = X[KAPPA * BLOCK + l]
-    s0, s1, s2, d0, d1, d2, h0, h2 = _rows(y, X, l, 0)
-    V, g, H = _terms(s0, s1, s2, d0, d1, d2, h0, h2, X[w], X[w + BLOCK], X[w + 2 * BLOCK],
+def _cost(y, X, l, stride):
+    """V_κ̄ of lane l (``stride`` lanes per row) at y with its first two derivatives in y
+    [N⁻², N⁻³, N⁻⁴]."""
+    w = W * stride + l
+    kappa = X[KAPPA * stride + l]
+    s0, s1, s2, d0, d1, d2, h0, h2 = _rows(y, X, l, 0, stride)
+    V, g, H = _terms(s0, s1, s2, d0, d1, d2, h0, h2, X[w], X[w + stride], X[w + 2 * stride],
                      kappa)
-    s0, s1, s2, d0, d1, d2, h0, h2 = _rows(y, X, l, 1)
-    V1, g1, H1 = _terms(s0, s1, s2, d0, d1, d2, h0, h2, X[w + 3 * BLOCK], X[w + 4 * BLOCK],
-                        X[w + 5 * BLOCK], kappa)
+    s0, s1, s2, d0, d1, d2, h0, h2 = _rows(y, X, l, 1, stride)
+    V1, g1, H1 = _terms(s0, s1, s2, d0, d1, d2, h0, h2, X[w + 3 * stride], X[w + 4 * stride],
+                        X[w + 5 * stride], kappa)
     return V + V1, g + g1, H + H1
 
 
@@ -152,7 +155,7 @@ def _bisect(X, S, out, size):
         lo = S[LO * BLOCK + l]
         hi = S[HI * BLOCK + l]
         mid = 0.5 * (lo + hi)
-        _, slope = _max_sigma(mid, X, l)
+        _, slope = _max_sigma(mid, X, l, BLOCK)
         up = slope > 0.0
         out[HI * BLOCK + l] = mid if up else hi
         out[LO * BLOCK + l] = lo if up else mid
@@ -168,7 +171,7 @@ def _newton(X, S, out, size):
         y = S[Y * BLOCK + l]
         lo = S[LO * BLOCK + l]
         hi = S[HI * BLOCK + l]
-        _, g, H = _cost(y, X, l)
+        _, g, H = _cost(y, X, l, BLOCK)
         up = g > 0.0
         hi = y if up else hi
         lo = lo if up else y
@@ -214,7 +217,7 @@ def two_hard(positions, normals, mu, fmin, fmax, weights, reference_point, wrenc
         live = 0
         for l in range(size):
             y = 0.5 * (S[LO * BLOCK + l] + S[HI * BLOCK + l])
-            top, _ = _max_sigma(y, X, l)
+            top, _ = _max_sigma(y, X, l, BLOCK)
             scale = max(X[FMAX_ * BLOCK + l], X[(FMAX_ + 1) * BLOCK + l])
             infeasible = usable[l] and top > INFEASIBLE_REL * scale
             codes[b0 + l] = kernels.INFEASIBLE if infeasible else batch_kernels.UNDECIDED
@@ -251,7 +254,7 @@ def _setup(positions, normals, mu, fmin, fmax, weights, reference_point, wrench,
         X[(ALPHA + i) * BLOCK + l] = alpha_inline(mu[k, i])
         X[(FMIN_ + i) * BLOCK + l] = fmin[k, i]
         X[(FMAX_ + i) * BLOCK + l] = fmax[k, i]
-    return setup_geometry(X, l, kappa_rel, positions[k, 0, 0], positions[k, 0, 1],
+    return setup_geometry(X, l, BLOCK, kappa_rel, positions[k, 0, 0], positions[k, 0, 1],
                           positions[k, 0, 2], positions[k, 1, 0], positions[k, 1, 1],
                           positions[k, 1, 2], reference_point[k, 0], reference_point[k, 1],
                           reference_point[k, 2], wrench[k, 0], wrench[k, 1], wrench[k, 2],
@@ -259,13 +262,14 @@ def _setup(positions, normals, mu, fmin, fmax, weights, reference_point, wrench,
 
 
 @njit(inline=True)
-def setup_geometry(X, l, kappa_rel, c1x, c1y, c1z, c2x, c2y, c2z, rx, ry, rz, fx, fy, fz,
-                   tx, ty, tz):
-    """Lane l's rows A, E, KAPPA and HALF of the lane data X from the contact points c₁, c₂
-    [m], the reference point r [m] and the wrench (f [N], τ [N·m]); the rows FMIN_ and
-    FMAX_ must be set. Returns whether the lane can be decided here (w clearly in
-    range(G), distinct contacts). Every reader of a grasp (the struct of arrays here, a
-    record in :mod:`.twocontact_kernels`) ends in this one function."""
+def setup_geometry(X, l, stride, kappa_rel, c1x, c1y, c1z, c2x, c2y, c2z, rx, ry, rz, fx, fy,
+                   fz, tx, ty, tz):
+    """Lane l's rows A, E, KAPPA and HALF of the lane data X (``stride`` lanes per row: BLOCK
+    in a block, 1 for one grasp) from the contact points c₁, c₂ [m], the reference point r
+    [m] and the wrench (f [N], τ [N·m]); the rows FMIN_ and FMAX_ must be set. Returns
+    whether the lane can be decided here (w clearly in range(G), distinct contacts). Every
+    reader of a grasp (the struct of arrays here, a record in :mod:`.twocontact_kernels`)
+    ends in this one function."""
     dx, dy, dz = c1x - c2x, c1y - c2y, c1z - c2z
     qx, qy, qz = c2x - rx, c2y - ry, c2z - rz
     # d × p₁ = b = q × f − τ (q = c₂ − r), p₁ = b × d / ‖d‖² + y e
@@ -276,17 +280,20 @@ def setup_geometry(X, l, kappa_rel, c1x, c1y, c1z, c2x, c2y, c2z, rx, ry, rz, fx
     L = np.sqrt(L2)
     size = L * (np.sqrt(tx * tx + ty * ty + tz * tz)
                 + np.sqrt(qx * qx + qy * qy + qz * qz) * np.sqrt(fx * fx + fy * fy + fz * fz))
-    X[A * BLOCK + l] = (by * dz - bz * dy) / L2
-    X[(A + 1) * BLOCK + l] = (bz * dx - bx * dz) / L2
-    X[(A + 2) * BLOCK + l] = (bx * dy - by * dx) / L2
-    X[(A + 3) * BLOCK + l] = -fx - X[A * BLOCK + l]
-    X[(A + 4) * BLOCK + l] = -fy - X[(A + 1) * BLOCK + l]
-    X[(A + 5) * BLOCK + l] = -fz - X[(A + 2) * BLOCK + l]
-    X[E * BLOCK + l], X[(E + 1) * BLOCK + l], X[(E + 2) * BLOCK + l] = dx / L, dy / L, dz / L
-    X[KAPPA * BLOCK + l] = kappa_rel * min(X[FMIN_ * BLOCK + l], X[(FMIN_ + 1) * BLOCK + l])
-    a1 = np.sqrt(X[A * BLOCK + l] ** 2 + X[(A + 1) * BLOCK + l] ** 2
-                 + X[(A + 2) * BLOCK + l] ** 2)
-    X[HALF * BLOCK + l] = a1 + X[FMAX_ * BLOCK + l]
+    X[A * stride + l] = (by * dz - bz * dy) / L2
+    X[(A + 1) * stride + l] = (bz * dx - bx * dz) / L2
+    X[(A + 2) * stride + l] = (bx * dy - by * dx) / L2
+    X[(A + 3) * stride + l] = -fx - X[A * stride + l]
+    X[(A + 4) * stride + l] = -fy - X[(A + 1) * stride + l]
+    X[(A + 5) * stride + l] = -fz - X[(A + 2) * stride + l]
+    X[E * stride + l] = dx / L
+    X[(E + 1) * stride + l] = dy / L
+    X[(E + 2) * stride + l] = dz / L
+    X[KAPPA * stride + l] = kappa_rel * min(X[FMIN_ * stride + l],
+                                            X[(FMIN_ + 1) * stride + l])
+    a1 = np.sqrt(X[A * stride + l] ** 2 + X[(A + 1) * stride + l] ** 2
+                 + X[(A + 2) * stride + l] ** 2)
+    X[HALF * stride + l] = a1 + X[FMAX_ * stride + l]
     return L > 0.0 and abs(bx * dx + by * dy + bz * dz) <= RANGE_REL * size
 
 
@@ -295,13 +302,13 @@ def _finish(y, X, l, moved, k, codes, forces, values, steps):
     """A last Newton step of lane l, the convergence test and Proposition 2: OPTIMAL with
     the forces, V_0 and the steps into row k, or left UNDECIDED
     (:data:`.batch_kernels.UNDECIDED`)."""
-    _, g, H = _cost(y, X, l)
+    _, g, H = _cost(y, X, l, BLOCK)
     step = g / H
     y -= step
-    top, _ = _max_sigma(y, X, l)
+    top, _ = _max_sigma(y, X, l, BLOCK)
     if not (abs(step) <= STEP_TOL * X[HALF * BLOCK + l] and top < -X[KAPPA * BLOCK + l]):
         return
-    V, _, _ = _cost(y, X, l)
+    V, _, _ = _cost(y, X, l, BLOCK)
     codes[k] = kernels.OPTIMAL
     values[k] = V
     steps[k] = int(moved) + 1

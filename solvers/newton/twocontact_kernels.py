@@ -28,8 +28,9 @@ max σ is, and Ω^κ̄ = {y : every σ_ij(y) < −κ̄} is an interval I (Propos
    test) → OPTIMAL; otherwise NOT_IN_OMEGA, and the procedure goes on in Python from t*.
 
 σ and V_κ̄ with their first two derivatives in y are the lane kernel's inline scalar math
-(:mod:`gfobench.solvers.newton.lane_kernels`: ``_setup``, ``_cost``, ``_max_sigma``, on
-lane 0 of a block's data). Counted from the source: V_κ̄ with ∂V/∂y and ∂²V/∂y² ≈ 180
+(:mod:`gfobench.solvers.newton.lane_kernels`: ``setup_geometry``, ``_cost``,
+``_max_sigma``, on the data of one lane, stride 1: 29 floats in 4 cache lines where a
+block's lane 0 spans 29). Counted from the source: V_κ̄ with ∂V/∂y and ∂²V/∂y² ≈ 180
 flops (two square roots, six φ_κ, a division each for 1/‖p_i‖ and the barrier's φ_κ),
 max σ ≈ 80, the record's setup and the range residual ≈ 130; twodisk-rest (10
 bisections, 5 Newton evaluations, the verdict) ≈ 1.9 kflop (docs/newton.md). The answers
@@ -51,7 +52,6 @@ from gfobench.problems.grasp import record_layout
 from . import kernels
 from .lane_kernels import (
     ALPHA,
-    BLOCK,
     FMAX_,
     FMIN_,
     HALF,
@@ -115,21 +115,21 @@ def two_hard_residual(record):
 
 @njit
 def forces_at(y, X, t):
-    """t (6,) ← (a_1 + y e, a_2 − y e) [N] from lane 0 of the lane data X."""
+    """t (6,) ← (a_1 + y e, a_2 − y e) [N] from the lane data X of one grasp."""
     for c in range(3):
-        t[c] = X[(A + c) * BLOCK] + y * X[(E + c) * BLOCK]
-        t[3 + c] = X[(A + 3 + c) * BLOCK] - y * X[(E + c) * BLOCK]
+        t[c] = X[A + c] + y * X[E + c]
+        t[3 + c] = X[A + 3 + c] - y * X[E + c]
 
 
 @njit
 def center(X):
     """y_c = argmin_y max σ(y) over |y| ≤ ‖a_1‖ + fmax_1 by :data:`BISECTIONS` bisections
     on the active row's slope (max σ is convex in y) [N]."""
-    lo = -X[HALF * BLOCK]
-    hi = X[HALF * BLOCK]
+    lo = -X[HALF]
+    hi = X[HALF]
     for _ in range(BISECTIONS):
         mid = 0.5 * (lo + hi)
-        _, slope = _max_sigma(mid, X, 0)
+        _, slope = _max_sigma(mid, X, 0, 1)
         if slope > 0.0:
             hi = mid
         else:
@@ -146,7 +146,7 @@ def minimize_y(y, X, eps, max_iter):
     (ok, y*, V_κ̄(y*), steps): ok False when V_κ̄ or its curvature is not usable at a
     point (not finite, curvature ≤ 0) or ``max_iter`` steps did not converge.
     """
-    V, g, H = _cost(y, X, 0)
+    V, g, H = _cost(y, X, 0, 1)
     lo = -np.inf
     hi = np.inf
     lam2_prev = np.inf
@@ -161,7 +161,7 @@ def minimize_y(y, X, eps, max_iter):
         y2 = y - g / H
         final = lam2 <= 2.0 * eps * V
         if final or lam2 <= kernels.NEAR * V:
-            V2, g2, H2 = _cost(y2, X, 0)
+            V2, g2, H2 = _cost(y2, X, 0, 1)
             if not V2 <= V + kernels.ROUNDING * abs(V):
                 return True, y, V, step
             y, V, g, H = y2, V2, g2, H2
@@ -172,26 +172,27 @@ def minimize_y(y, X, eps, max_iter):
         if not (lo < y2 < hi):
             y2 = 0.5 * (lo + hi)
         y = y2
-        V, g, H = _cost(y, X, 0)
+        V, g, H = _cost(y, X, 0, 1)
         lam2_prev = lam2
     return False, y, V, max_iter
 
 
 @njit(inline=True)
 def setup_from_record(record, X, kappa_rel):
-    """Lane 0 of the lane kernel's data X (ROWS · BLOCK,) from a grasp's record (35 floats):
-    the fields copied as :func:`gfobench.solvers.newton.lane_kernels._setup` copies them
-    from a struct of arrays, then its :func:`~gfobench.solvers.newton.lane_kernels.setup_geometry`
-    (scalars read in place: no array views, ≈ 0.5 µs less per solve than a batch of one)."""
+    """The lane kernel's data X for one grasp (ROWS,: one lane, stride 1) from its record
+    (35 floats): the fields copied as :func:`gfobench.solvers.newton.lane_kernels._setup`
+    copies them from a struct of arrays, then its
+    :func:`~gfobench.solvers.newton.lane_kernels.setup_geometry` (scalars read in place:
+    no array views, ≈ 0.5 µs less per solve than a batch of one)."""
     for q in range(6):
-        X[(NRM + q) * BLOCK] = record[NORMALS + q]
-        X[(W + q) * BLOCK] = record[WEIGHTS + q]
+        X[NRM + q] = record[NORMALS + q]
+        X[W + q] = record[WEIGHTS + q]
     for i in range(2):
-        X[(ALPHA + i) * BLOCK] = friction_alpha(record[MU + i])
-        X[(FMIN_ + i) * BLOCK] = record[FMIN + i]
-        X[(FMAX_ + i) * BLOCK] = record[FMAX + i]
+        X[ALPHA + i] = friction_alpha(record[MU + i])
+        X[FMIN_ + i] = record[FMIN + i]
+        X[FMAX_ + i] = record[FMAX + i]
     p, r, w = POSITIONS, REFERENCE, WRENCH
-    return setup_geometry(X, 0, kappa_rel, record[p], record[p + 1], record[p + 2],
+    return setup_geometry(X, 0, 1, kappa_rel, record[p], record[p + 1], record[p + 2],
                           record[p + 3], record[p + 4], record[p + 5], record[r],
                           record[r + 1], record[r + 2], record[w], record[w + 1],
                           record[w + 2], record[w + 3], record[w + 4], record[w + 5])
@@ -207,9 +208,9 @@ def two_hard_solve(record, models, kappa_rel, eps, max_iter, warm, t):
     ok, residual = two_hard_residual(record)
     if not ok or warm.shape[0] != 0:
         return kernels.barrier_solve(record, models, kappa_rel, eps, max_iter, warm, t)
-    X = np.empty(ROWS * BLOCK)
+    X = np.empty(ROWS)
     setup_from_record(record, X, kappa_rel)
-    kappa = X[KAPPA * BLOCK]
+    kappa = X[KAPPA]
     if residual > equilibrium.RANGE_TOL:
         t[:] = np.nan
         return kernels.OUTSIDE_RANGE, np.nan, 0, kappa
@@ -217,5 +218,5 @@ def two_hard_solve(record, models, kappa_rel, eps, max_iter, warm, t):
     if not ok:
         return kernels.barrier_solve(record, models, kappa_rel, eps, max_iter, warm, t)
     forces_at(y, X, t)
-    top, _ = _max_sigma(y, X, 0)
+    top, _ = _max_sigma(y, X, 0, 1)
     return (kernels.OPTIMAL if top < -kappa else kernels.NOT_IN_OMEGA), V, steps, kappa
