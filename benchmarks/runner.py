@@ -19,12 +19,14 @@ import signal
 import socket
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from multiprocessing.connection import Connection
 from pathlib import Path
+from typing import IO
 
 from .environment import worker_env
 from .plan import PlanError, Unit
@@ -317,23 +319,54 @@ def parse_executor(jobs: int, dask: str | None) -> Executor:
     return Executor("dask", dask_parallel(dask), dask)
 
 
+def compile_groups(targets: Sequence[tuple[str, str]], cpus: int) -> list[list]:
+    """The compile processes' shares of ``targets`` (:func:`compile_targets`'s order): one
+    target each, the last process taking those left when there are fewer CPUs than
+    targets. The targets share kernels (``barrier:newton``'s box test runs phase I, the
+    tracker's batch runs the whole procedure), so a process compiles what another also
+    compiles; measured with empty caches on 2 cores (docs/runs.md), ``barrier:newton`` |
+    ``barrier:newton-phase1`` + tracking took 219 s beside 315 s for the three in one
+    process, and ``barrier:newton`` + ``barrier:newton-phase1`` | tracking 259 s."""
+    count = max(1, min(cpus, len(targets)))
+    return [[target] for target in targets[:count - 1]] + [list(targets[count - 1:])]
+
+
 def compile_ahead(units: Sequence[Unit], executor: Executor) -> list[str]:
     """Compile the kernels of ``units`` (:func:`gfobench.benchmarks.worker.compile_targets`)
-    before any worker starts, in a process of its own with the workers' environment and no
-    time limit; the solver ids (and ``tracking``) warmed up, none when no unit needs
-    compiled kernels. Under Dask nothing here: each Dask worker compiles for its own
-    machine in :func:`run_batch`.
+    before any worker starts, in processes of their own (:func:`compile_groups`, one per
+    CPU whatever ``-j``: nothing is timed yet) with the workers' environment and no time
+    limit; the solver ids (and ``tracking``) warmed up, none when no unit needs compiled
+    kernels. numba writes each cache file whole (a temporary file, then a rename), so the
+    processes share one cache. Under Dask nothing here: each Dask worker compiles for its
+    own machine in :func:`run_batch`.
 
-    Raises RuntimeError (its last line of stderr) when that process fails."""
+    Raises RuntimeError (the last line of stderr of the first process that failed) when a
+    process fails."""
     targets = [] if executor.kind == "dask" else compile_targets(units)
-    if targets:
-        done = subprocess.run(
-            [sys.executable, "-c", "from gfobench.benchmarks.worker import compile_main; "
-             "compile_main()", json.dumps(targets)], env=worker_env(), stdin=subprocess.DEVNULL,
-            capture_output=True, text=True, check=False)
-        if done.returncode != 0:
-            lines = done.stderr.strip().splitlines()
-            raise RuntimeError(lines[-1] if lines else _describe_exit(done.returncode))
+    if not targets:
+        return []
+    command = [sys.executable, "-c", "from gfobench.benchmarks.worker import compile_main; "
+               "compile_main()"]
+    started: list[tuple[subprocess.Popen, IO[str]]] = []
+    with contextlib.ExitStack() as stack:
+        try:
+            for group in compile_groups(targets, os.cpu_count() or 1):
+                stderr = stack.enter_context(tempfile.TemporaryFile("w+"))
+                started.append((subprocess.Popen(
+                    [*command, json.dumps(group)], env=worker_env(),
+                    stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=stderr,
+                    text=True), stderr))
+            for process, stderr in started:
+                if process.wait() != 0:
+                    stderr.seek(0)
+                    lines = stderr.read().strip().splitlines()
+                    raise RuntimeError(lines[-1] if lines
+                                       else _describe_exit(process.returncode))
+        finally:  # a failure or Ctrl-C leaves no compile process behind
+            for process, _ in started:
+                if process.poll() is None:
+                    process.kill()
+                    process.wait()
     return [spec for spec, _ in targets]
 
 

@@ -230,8 +230,21 @@ def test_the_run_compiles_the_kernels_its_units_need(fakes):
     assert runner.compile_ahead(units, runner.Executor("dask", 2, "local:2")) == []
 
 
-def test_a_failed_compile_names_its_last_line(monkeypatch):
-    monkeypatch.setattr(runner, "compile_targets", lambda units: [("barrier:nowhere", "low")])
+def test_the_compile_processes_take_one_target_each_the_last_the_rest():
+    a, b, c = ("barrier:newton", "default"), ("barrier:newton-phase1", "default"), ("tracking", "")
+    assert runner.compile_groups([a, b, c], 2) == [[a], [b, c]]
+    assert runner.compile_groups([a, b, c], 1) == [[a, b, c]]
+    assert runner.compile_groups([a, b, c], 8) == [[a], [b], [c]]
+    assert runner.compile_groups([c], 2) == [[c]]
+
+
+@pytest.mark.parametrize("cpus", [1, 2])
+def test_a_failed_compile_names_its_last_line(monkeypatch, cpus):
+    """One process or two (each target failing on its own): the error is the first
+    target's last line of stderr."""
+    monkeypatch.setattr(runner, "compile_targets", lambda units: [("barrier:nowhere", "low"),
+                                                                  ("barrier:elsewhere", "low")])
+    monkeypatch.setattr(runner.os, "cpu_count", lambda: cpus)
     with pytest.raises(RuntimeError, match="nowhere"):
         runner.compile_ahead([], runner.Executor("serial"))
 
