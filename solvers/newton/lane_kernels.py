@@ -54,9 +54,10 @@ RANGE_REL = 1e-13
 INFEASIBLE_REL = 1e-3
 
 
-#: the rows of a block's lane data X (ROWS · BLOCK,), row-major (:func:`_setup`): the
+#: the rows of the lane data X (ROWS · stride,), row-major (:func:`_setup`): the
 #: particular solution a (6), the direction e of ker G (3), the normals (6), the weights ω
-#: (6), α, fmin, fmax (2 each), κ̄ and the bracket's half-width
+#: (6), α, fmin, fmax (2 each), κ̄ and the bracket's half-width; a block's has BLOCK lanes
+#: per row (stride BLOCK), one grasp's (:mod:`.twocontact_kernels`) one (stride 1)
 A, E, NRM, W, ALPHA, FMIN_, FMAX_, KAPPA, HALF = 0, 6, 9, 15, 21, 23, 25, 27, 28
 ROWS = 29
 #: the rows of a block's lane state (:func:`_newton`): y, the bracket [lo, hi] and the
