@@ -333,18 +333,24 @@ def compile_groups(targets: Sequence[tuple[str, str]], cpus: int) -> list[list]:
 
 def compile_ahead(units: Sequence[Unit], executor: Executor) -> list[str]:
     """Compile the kernels of ``units`` (:func:`gfobench.benchmarks.worker.compile_targets`)
-    before any worker starts, in processes of their own (:func:`compile_groups`, one per
-    CPU whatever ``-j``: nothing is timed yet) with the workers' environment and no time
-    limit; the solver ids (and ``tracking``) warmed up, none when no unit needs compiled
-    kernels. numba writes each cache file whole (a temporary file, then a rename), so the
-    processes share one cache. Under Dask nothing here: each Dask worker compiles for its
-    own machine in :func:`run_batch`.
+    before any worker starts (:func:`compile_in_processes`); the solver ids (and
+    ``tracking``) warmed up, none when no unit needs compiled kernels. Under Dask nothing
+    here: each Dask worker compiles for its own machine in :func:`run_batch`."""
+    targets = [] if executor.kind == "dask" else compile_targets(units)
+    if targets:
+        compile_in_processes(targets)
+    return [spec for spec, _ in targets]
+
+
+def compile_in_processes(targets: Sequence[tuple[str, str]]) -> None:
+    """Warm up ``targets`` (:func:`compile_targets`'s pairs) in processes of their own
+    (:func:`compile_groups`, one per CPU whatever ``-j``: nothing is timed yet) with the
+    workers' environment and no time limit: numba compiles their kernels there or loads
+    them from its disk cache. numba writes each cache file whole (a temporary file, then a
+    rename), so the processes share one cache.
 
     Raises RuntimeError (the last line of stderr of the first process that failed) when a
     process fails."""
-    targets = [] if executor.kind == "dask" else compile_targets(units)
-    if not targets:
-        return []
     command = [sys.executable, "-c", "from gfobench.benchmarks.worker import compile_main; "
                "compile_main()"]
     started: list[tuple[subprocess.Popen, IO[str]]] = []
@@ -367,7 +373,6 @@ def compile_ahead(units: Sequence[Unit], executor: Executor) -> list[str]:
                 if process.poll() is None:
                     process.kill()
                     process.wait()
-    return [spec for spec, _ in targets]
 
 
 def execute(units: Sequence[Unit], executor: Executor, on_record: Callable[[dict], None],
