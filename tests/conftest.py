@@ -27,8 +27,9 @@ def pytest_sessionstart(session):
     """On a source's first run (numba's cache of it empty) compile :data:`COMPILE_TARGETS`
     first, one process per CPU, as a run does
     (:func:`gfobench.benchmarks.runner.compile_in_processes`), instead of one kernel after
-    another inside the tests (≈ 95 s less on 2 cores, docs/runs.md). A failure is left to
-    the tests that need the kernels, which compile them themselves."""
+    another inside the tests (the same kernels took 219 s in two processes against 315 s
+    in one on 2 cores, docs/runs.md). A failure is left to the tests that need the kernels,
+    which compile them themselves."""
     from numba.core import config
 
     from gfobench.problems import _jit
