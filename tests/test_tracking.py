@@ -149,7 +149,7 @@ def test_the_work_slots_are_disjoint_views_of_one_buffer():
 
     for n, m in ((1, 1), (2, 6), (3, 10), (4, 12), (5, 15), (8, 24)):
         shapes = [(m,), (m,), (n, 4, 4), (n, 4, 4), (m,), (m,), (m,), (6, 6), (6,), (6,),
-                  (6,), (6,), (4, 6), (4,), (4,), (m,), (m,), (6,), (6,), (6,), (6,),
+                  (6,), (6,), (4, 6), (n, 4), (4,), (m,), (m,), (6,), (6,), (6,), (6,),
                   (m, 6 if m <= 12 else 0)]
         assert [a.shape for a in kernels.make_work(n, m)] == shapes
         buffer = np.zeros(kernels.work_size(n, m))

@@ -29,12 +29,13 @@ from gfobench.problems.grasp import RECORD_FIELDS
 #: the slots of ``work`` (:func:`make_work`): gradients at t and at the trial point (m,),
 #: Hessian blocks at both (n, 4, 4), the step and the trial point (m,), the phase-I border
 #: (m,), the Schur matrix (6, 6), the null-space step's reduced gradient, the Schur
-#: step's right-hand side and multipliers and a (6,) block scratch, the (4, 6) and two
-#: (4,) block scratches, the refinement's residual and correction in t (m,) and in ν
-#: (6,), a zero right-hand side (6,), the equality-residual scratch (6,) and the basis of
-#: ker G of the null-space step ((m, 6) when m ≤ 12, else (m, 0))
+#: step's right-hand side and multipliers and a (6,) block scratch, the (4, 6) block
+#: scratch, the reciprocals of the block factors' diagonals (n, 4), a (4,) block scratch,
+#: the refinement's residual and correction in t (m,) and in ν (6,), a zero right-hand
+#: side (6,), the equality-residual scratch (6,) and the basis of ker G of the null-space
+#: step ((m, 6) when m ≤ 12, else (m, 0))
 (W_GRAD, W_GRAD_TRIAL, W_HESS, W_HESS_TRIAL, W_STEP, W_TRIAL, W_BORDER, W_SCHUR,
- W_REDUCED, W_RHS, W_NU, W_BLOCK, W_Y, W_Y1, W_YB, W_RES_T, W_DELTA, W_RES_C, W_DNU,
+ W_REDUCED, W_RHS, W_NU, W_BLOCK, W_Y, W_INV, W_YB, W_RES_T, W_DELTA, W_RES_C, W_DNU,
  W_ZERO, W_C, W_BASIS) = range(22)
 
 
@@ -103,10 +104,11 @@ def make_work(n, m):
     :func:`work_from` on one zeroed buffer (one allocation instead of one per slot: 0.72
     against 1.21 µs at n = 4, 0.39 against 0.75 µs at n = 8).
 
-    Returns (g, g2, Hb, Hb2, d, t2, b, Sr, v1, v2, v3, v4, Y, y1, y2, e1, e2, v5, v6,
+    Returns (g, g2, Hb, Hb2, d, t2, b, Sr, v1, v2, v3, v4, Y, inv, y2, e1, e2, v5, v6,
     zero, c, A) — gradients (m,), Hessian blocks (n, 4, 4), step and trial point (m,), the
-    phase-I border (m,), the Schur matrix (6, 6), four (6,) vectors, a (4, 6) and two (4,)
-    block scratches, two (m,) and two (6,) refinement scratches, a (6,) zero right-hand
+    phase-I border (m,), the Schur matrix (6, 6), four (6,) vectors, a (4, 6) block
+    scratch, the reciprocals of the block factors' diagonals (n, 4), a (4,) block
+    scratch, two (m,) and two (6,) refinement scratches, a (6,) zero right-hand
     side, a (6,) equality-residual scratch and the basis of ker G of the null-space step,
     (m, 6) when m ≤ 12 (:func:`null_basis`), else (m, 0) — so that a batch allocates none
     per grasp.
@@ -134,10 +136,11 @@ def _slot(buffer, start, size):
 def work_size(n, m):
     """The floats :func:`work_from` needs for n contacts and len(t) = m: every slot of
     :func:`make_work` rounded up to :data:`WORK_ALIGN` — seven of m, two of 16 n, the
-    (6, 6) Schur matrix, eight of 6, the (4, 6) and two (4,) block scratches, the basis."""
+    (6, 6) Schur matrix, eight of 6, the (4, 6) block scratch, the (n, 4) reciprocals,
+    the (4,) block scratch, the basis."""
     basis = 6 * m if m <= 12 else 0
     return (7 * _aligned(m) + 2 * _aligned(16 * n) + _aligned(36) + 8 * _aligned(6)
-            + _aligned(24) + 2 * _aligned(4) + _aligned(basis))
+            + _aligned(24) + _aligned(4 * n) + _aligned(4) + _aligned(basis))
 
 
 @njit
@@ -161,7 +164,7 @@ def work_from(buffer, n, m):
     v3, s = _slot(buffer, s, 6)
     v4, s = _slot(buffer, s, 6)
     Y, s = _slot(buffer, s, 24)
-    y1, s = _slot(buffer, s, 4)
+    inv, s = _slot(buffer, s, 4 * n)
     y2, s = _slot(buffer, s, 4)
     e1, s = _slot(buffer, s, m)
     e2, s = _slot(buffer, s, m)
@@ -172,8 +175,8 @@ def work_from(buffer, n, m):
     k = 6 if m <= 12 else 0
     A, s = _slot(buffer, s, m * k)
     return (g, g2, Hb.reshape((n, 4, 4)), Hb2.reshape((n, 4, 4)), d, t2, b, Sr.reshape((6, 6)),
-            v1, v2, v3, v4, Y.reshape((4, 6)), y1, y2, e1, e2, v5, v6, zero, c,
-            A.reshape((m, k)))
+            v1, v2, v3, v4, Y.reshape((4, 6)), inv.reshape((n, 4)), y2, e1, e2, v5, v6,
+            zero, c, A.reshape((m, k)))
 
 
 @njit

@@ -27,6 +27,7 @@ from .layout_kernels import (
     W_BLOCK,
     W_DELTA,
     W_DNU,
+    W_INV,
     W_NU,
     W_REDUCED,
     W_RES_C,
@@ -98,10 +99,13 @@ def grt_times(GrT, y, sign, base, out):
 
 # -- the structured Newton step ---------------------------------------------------------
 @njit(inline=True)
-def _block_cholesky(Hb, i, d):
+def _block_cholesky(Hb, inv, i, d):
     """In-place lower Cholesky factor of the block Hb[i, :d, :d], a pivot that rounding
     drives below PIVOT_FLOOR · max diag raised to that floor (a block holding an active
-    quadratic piece has curvatures 3/κ⁴ beside O(1) ones); False when it is not finite."""
+    quadratic piece has curvatures 3/κ⁴ beside O(1) ones), the reciprocals of its diagonal
+    into inv[i, :d]: one division per pivot, and the factor's solves multiply (a division
+    costs several times a multiplication's throughput, and the solves' divisions are
+    chained); False when it is not finite."""
     top = 0.0
     for j in range(d):
         top = max(top, abs(Hb[i, j, j]))
@@ -116,46 +120,48 @@ def _block_cholesky(Hb, i, d):
                 return False
             s = PIVOT_FLOOR * top
         s = np.sqrt(s)
+        q = 1.0 / s
         Hb[i, j, j] = s
+        inv[i, j] = q
         for a in range(j + 1, d):
             v = Hb[i, a, j]
             for k in range(j):
                 v -= Hb[i, a, k] * Hb[i, j, k]
-            Hb[i, a, j] = v / s
+            Hb[i, a, j] = v * q
     return True
 
 
 @njit(inline=True)
-def _block_forward(Hb, i, d, x, o):
-    """x[o : o + d] ← L_i⁻¹ x[o : o + d] (L_i the factor in Hb[i])."""
+def _block_forward(Hb, inv, i, d, x, o):
+    """x[o : o + d] ← L_i⁻¹ x[o : o + d] (L_i the factor in Hb[i], its diagonal's
+    reciprocals in inv[i])."""
     for a in range(d):
         v = x[o + a]
         for k in range(a):
             v -= Hb[i, a, k] * x[o + k]
-        x[o + a] = v / Hb[i, a, a]
+        x[o + a] = v * inv[i, a]
 
 
 @njit(inline=True)
-def _block_solve(Hb, i, d, x, o):
+def _block_solve(Hb, inv, i, d, x, o):
     """x[o : o + d] ← H_i⁻¹ x[o : o + d] = L_i⁻ᵀ L_i⁻¹ x[o : o + d]."""
-    _block_forward(Hb, i, d, x, o)
+    _block_forward(Hb, inv, i, d, x, o)
     for a in range(d - 1, -1, -1):
         v = x[o + a]
         for k in range(a + 1, d):
             v -= Hb[i, k, a] * x[o + k]
-        x[o + a] = v / Hb[i, a, a]
+        x[o + a] = v * inv[i, a]
 
 
 @njit(inline=True)
-def _block_forward_columns(Hb, i, d, Y, r):
+def _block_forward_columns(Hb, inv, i, d, Y, r):
     """Y[:d, k] ← L_i⁻¹ Y[:d, k] for every column k < r."""
     for a in range(d):
-        inv = 1.0 / Hb[i, a, a]
         for k in range(r):
             v = Y[a, k]
             for q in range(a):
                 v -= Hb[i, a, q] * Y[q, k]
-            Y[a, k] = v * inv
+            Y[a, k] = v * inv[i, a]
 
 
 @njit(inline=True)
@@ -201,7 +207,7 @@ def _schur_solve(S, r, x):
 
 
 @njit(inline=True)
-def _block_schur(Hb, i, d, o, GrT, r, bordered, b, Sr, grb, Y, yb):
+def _block_schur(Hb, inv, i, d, o, GrT, r, bordered, b, Sr, grb, Y, yb):
     """Contact i's share of the Schur system, its block's factor L_i in Hb[i]
     (:func:`_block_cholesky`): Y = L_i⁻¹ Gr_iᵀ (Gr_i its d rows, r = GrT.shape[1]) and
     Yᵀ Y added to the lower triangle of Sr; when ``bordered``, also yb = L_i⁻¹ b_i and
@@ -209,7 +215,7 @@ def _block_schur(Hb, i, d, o, GrT, r, bordered, b, Sr, grb, Y, yb):
     for a in range(d):
         for k in range(r):
             Y[a, k] = GrT[o + a, k]
-    _block_forward_columns(Hb, i, d, Y, r)
+    _block_forward_columns(Hb, inv, i, d, Y, r)
     for k in range(r):
         for k2 in range(k + 1):
             w = 0.0
@@ -220,7 +226,7 @@ def _block_schur(Hb, i, d, o, GrT, r, bordered, b, Sr, grb, Y, yb):
     if bordered:
         for a in range(d):
             yb[a] = b[o + a]
-        _block_forward(Hb, i, d, yb, 0)
+        _block_forward(Hb, inv, i, d, yb, 0)
         for k in range(r):
             v = 0.0
             for a in range(d):
@@ -232,17 +238,18 @@ def _block_schur(Hb, i, d, o, GrT, r, bordered, b, Sr, grb, Y, yb):
 
 
 @njit(inline=True)
-def _hard_schur6(Hb, GrT, offsets, n, Sr):
+def _hard_schur6(Hb, inv, GrT, offsets, n, Sr):
     """Every contact's share of S = Gr H⁻¹ Grᵀ (r = 6, hard contacts only, no border):
     :func:`_block_schur`'s sums with d = 3 and r = 6 written out, the 21 entries of S's
     lower triangle carried in scalars across the contacts instead of in the (6, 6) array
     (the same products, summed in the same order: the same S to the bit). Hb holds the
-    blocks' factors L_i; Sr (6, 6) ← S, its upper triangle zero."""
+    blocks' factors L_i, inv their diagonals' reciprocals; Sr (6, 6) ← S, its upper
+    triangle zero."""
     s00 = s10 = s11 = s20 = s21 = s22 = s30 = s31 = s32 = s33 = s40 = 0.0
     s41 = s42 = s43 = s44 = s50 = s51 = s52 = s53 = s54 = s55 = 0.0
     for i in range(n):
         o = offsets[i]
-        inv0, inv1, inv2 = 1.0 / Hb[i, 0, 0], 1.0 / Hb[i, 1, 1], 1.0 / Hb[i, 2, 2]
+        inv0, inv1, inv2 = inv[i, 0], inv[i, 1], inv[i, 2]
         l10, l20, l21 = Hb[i, 1, 0], Hb[i, 2, 0], Hb[i, 2, 1]
         # the columns of Y = L_i⁻¹ Gr_iᵀ, as _block_forward_columns forms them
         a0 = GrT[o, 0] * inv0
@@ -294,8 +301,9 @@ def _hard_schur6(Hb, GrT, offsets, n, Sr):
 
 
 @njit(inline=True)
-def _kkt_factor(Hb, GrT, r, bordered, models, offsets, b, hss, Sr, grb, z2, Y, yb):
-    """Factor the step's system: every block H_i = L_i L_iᵀ (in place in Hb), the Schur
+def _kkt_factor(Hb, inv, GrT, r, bordered, models, offsets, b, hss, Sr, grb, z2, Y, yb):
+    """Factor the step's system: every block H_i = L_i L_iᵀ (in place in Hb, the
+    reciprocals of its diagonal in inv), the Schur
     complement S = Gr H⁻¹ Grᵀ = L_S L_Sᵀ (in Sr), Gr H⁻¹ b (grb) and S⁻¹ Gr H⁻¹ b (z2).
 
     Returns (ok, coef): coef = h_ss − bᵀH⁻¹b + (Gr H⁻¹ b)ᵀ S⁻¹ (Gr H⁻¹ b), the border's
@@ -312,12 +320,12 @@ def _kkt_factor(Hb, GrT, r, bordered, models, offsets, b, hss, Sr, grb, z2, Y, y
     for i in range(n):
         # hard and soft blocks with their literal sizes, which the compiler unrolls
         if models[i] == HARD:
-            ok = _block_cholesky(Hb, i, 3) and ok
+            ok = _block_cholesky(Hb, inv, i, 3) and ok
         elif models[i] == SOFT:
-            ok = _block_cholesky(Hb, i, 4) and ok
+            ok = _block_cholesky(Hb, inv, i, 4) and ok
             hard = False
         else:
-            ok = _block_cholesky(Hb, i, 1) and ok
+            ok = _block_cholesky(Hb, inv, i, 1) and ok
             hard = False
     for a in range(r):
         grb[a] = 0.0
@@ -326,17 +334,17 @@ def _kkt_factor(Hb, GrT, r, bordered, models, offsets, b, hss, Sr, grb, z2, Y, y
     bb = 0.0
     if hard and r == 6 and not bordered:
         # every Newton step on V of a grasp of hard contacts at full rank
-        _hard_schur6(Hb, GrT, offsets, n, Sr)
+        _hard_schur6(Hb, inv, GrT, offsets, n, Sr)
     else:
         for i in range(n):
             if models[i] == HARD:
-                bb += _block_schur(Hb, i, 3, offsets[i], GrT, r, bordered, b, Sr, grb, Y,
+                bb += _block_schur(Hb, inv, i, 3, offsets[i], GrT, r, bordered, b, Sr, grb, Y,
                                    yb)
             elif models[i] == SOFT:
-                bb += _block_schur(Hb, i, 4, offsets[i], GrT, r, bordered, b, Sr, grb, Y,
+                bb += _block_schur(Hb, inv, i, 4, offsets[i], GrT, r, bordered, b, Sr, grb, Y,
                                    yb)
             else:
-                bb += _block_schur(Hb, i, 1, offsets[i], GrT, r, bordered, b, Sr, grb, Y,
+                bb += _block_schur(Hb, inv, i, 1, offsets[i], GrT, r, bordered, b, Sr, grb, Y,
                                    yb)
     ok = _schur_cholesky(Sr, r) and ok
     for k in range(r):
@@ -349,21 +357,21 @@ def _kkt_factor(Hb, GrT, r, bordered, models, offsets, b, hss, Sr, grb, z2, Y, y
 
 
 @njit(inline=True)
-def _blocks_solve(Hb, models, offsets, x):
+def _blocks_solve(Hb, inv, models, offsets, x):
     """x ← H⁻¹ x block by block (Hb holding the factors; every block with its literal
     size)."""
     for i in range(models.shape[0]):
         if models[i] == HARD:
-            _block_solve(Hb, i, 3, x, offsets[i])
+            _block_solve(Hb, inv, i, 3, x, offsets[i])
         elif models[i] == SOFT:
-            _block_solve(Hb, i, 4, x, offsets[i])
+            _block_solve(Hb, inv, i, 4, x, offsets[i])
         else:
-            _block_solve(Hb, i, 1, x, offsets[i])
+            _block_solve(Hb, inv, i, 1, x, offsets[i])
 
 
 @njit(inline=True)
-def _kkt_solve(g, c, gs, Hb, GrT, r, bordered, models, offsets, b, coef, Sr, grb, z2, d_out,
-               nu):
+def _kkt_solve(g, c, gs, Hb, inv, GrT, r, bordered, models, offsets, b, coef, Sr, grb, z2,
+               d_out, nu):
     """Solve the factored system for the right-hand side (−g, −g_s, −c): Δt into d_out,
     ν into nu; returns Δs (r = GrT.shape[1]; 0 without a border, whose terms are then
     skipped)."""
@@ -371,7 +379,7 @@ def _kkt_solve(g, c, gs, Hb, GrT, r, bordered, models, offsets, b, coef, Sr, grb
     # h = H⁻¹ g (in d_out), then ν = S⁻¹(c − Gr h) and bᵀh
     for a in range(m):
         d_out[a] = g[a]
-    _blocks_solve(Hb, models, offsets, d_out)
+    _blocks_solve(Hb, inv, models, offsets, d_out)
     bh = 0.0
     if bordered:
         for a in range(m):
@@ -395,7 +403,7 @@ def _kkt_solve(g, c, gs, Hb, GrT, r, bordered, models, offsets, b, coef, Sr, grb
         grt_times(GrT, nu, 1.0, g, d_out)
     for a in range(m):
         d_out[a] = -d_out[a]
-    _blocks_solve(Hb, models, offsets, d_out)
+    _blocks_solve(Hb, inv, models, offsets, d_out)
     return ds
 
 
@@ -412,6 +420,33 @@ def _block_times(Hb, i, d, x, o, out):
         for k in range(a + 1):
             v += Hb[i, a, k] * out[o + k]
         out[o + a] = v
+
+
+@njit(inline=True)
+def _block_form(Hb, i, d, x, o):
+    """x_iᵀ H_i x_i = ‖L_iᵀ x_i‖² (x_i = x[o : o + d], L_i the factor in Hb[i])."""
+    v = 0.0
+    for a in range(d):
+        u = 0.0
+        for k in range(a, d):
+            u += Hb[i, k, a] * x[o + k]
+        v += u * u
+    return v
+
+
+@njit(inline=True)
+def _hessian_form(Hb, models, offsets, x):
+    """xᵀ H x = Σ_i ‖L_iᵀ x_i‖² (Hb holding the factors; every block with its literal
+    size): half the products of H x."""
+    v = 0.0
+    for i in range(models.shape[0]):
+        if models[i] == HARD:
+            v += _block_form(Hb, i, 3, x, offsets[i])
+        elif models[i] == SOFT:
+            v += _block_form(Hb, i, 4, x, offsets[i])
+        else:
+            v += _block_form(Hb, i, 1, x, offsets[i])
+    return v
 
 
 @njit(inline=True)
@@ -466,24 +501,27 @@ def kkt_step(g, c, Hb, GrT, geo, work, b, gs, hss):
     r = GrT.shape[1]
     models, offsets = geo[GEO_MODELS], geo[GEO_OFFSETS]
     d_out, Sr, grb, nu = work[W_STEP], work[W_SCHUR], work[W_RHS], work[W_NU]
-    z2, Y, yb = work[W_BLOCK], work[W_Y], work[W_YB]
+    z2, Y, yb, inv = work[W_BLOCK], work[W_Y], work[W_YB], work[W_INV]
     res_t, delta, res_c, dnu = work[W_RES_T], work[W_DELTA], work[W_RES_C], work[W_DNU]
     m = GrT.shape[0]
-    ok, coef = _kkt_factor(Hb, GrT, r, bordered, models, offsets, b, hss, Sr, grb, z2, Y, yb)
-    ds = _kkt_solve(g, c, gs, Hb, GrT, r, bordered, models, offsets, b, coef, Sr, grb, z2,
-                    d_out, nu)
+    ok, coef = _kkt_factor(Hb, inv, GrT, r, bordered, models, offsets, b, hss, Sr, grb, z2, Y,
+                           yb)
+    ds = _kkt_solve(g, c, gs, Hb, inv, GrT, r, bordered, models, offsets, b, coef, Sr, grb,
+                    z2, d_out, nu)
     for it in range(REFINEMENTS + 1):
         # the step's two decrement estimates, −(gᵀΔt + g_s Δs) and its quadratic form: they
-        # agree in exact arithmetic; refine only when they do not (ill-conditioning)
-        _hessian_times(Hb, models, offsets, d_out, delta)
+        # agree in exact arithmetic; refine only when they do not (ill-conditioning). The
+        # form is Σ‖L_iᵀ Δt_i‖², and H Δt is formed only for a refinement's residual
         slope = -gs * ds
-        form = hss * ds * ds
+        form = hss * ds * ds + _hessian_form(Hb, models, offsets, d_out)
         for a in range(m):
             slope -= g[a] * d_out[a]
-            form += d_out[a] * (delta[a] + 2.0 * b[a] * ds if bordered else delta[a])
+            if bordered:
+                form += 2.0 * b[a] * ds * d_out[a]
         if it == REFINEMENTS or abs(slope - form) <= CONSISTENCY * (abs(slope) + abs(form)):
             break
         # the residual of [H Grᵀ b; Gr 0 0; bᵀ 0 h_ss] [Δt; ν; Δs] + [g; c; g_s]
+        _hessian_times(Hb, models, offsets, d_out, delta)
         res_s = gs + hss * ds
         for a in range(m):
             res_t[a] = g[a] + delta[a] + b[a] * ds if bordered else g[a] + delta[a]
@@ -491,8 +529,8 @@ def kkt_step(g, c, Hb, GrT, geo, work, b, gs, hss):
                 res_s += b[a] * d_out[a]
         grt_times(GrT, nu, 1.0, res_t, res_t)
         gr_times(GrT, d_out, 1.0, c, res_c)
-        dds = _kkt_solve(res_t, res_c, res_s, Hb, GrT, r, bordered, models, offsets, b, coef,
-                         Sr, grb, z2, delta, dnu)
+        dds = _kkt_solve(res_t, res_c, res_s, Hb, inv, GrT, r, bordered, models, offsets, b,
+                         coef, Sr, grb, z2, delta, dnu)
         for a in range(m):
             d_out[a] += delta[a]
         for k in range(r):
