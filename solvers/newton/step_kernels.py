@@ -614,17 +614,10 @@ def _reduced_share(Hb, i, d, o, A, dk, g, Y, R, y):
 
 
 @njit(inline=True)
-def null_space_step(g, Hb, A, dk, geo, work):
-    """The Newton step Δt = −A (Aᵀ H A)⁻¹ Aᵀ g on {G t + w = 0} through the dk×dk reduced
-    Hessian in the basis A (m, dk) of ker G (:func:`null_basis`, dk ≤ r ≤ 6): O(m dk²),
-    no larger than the Schur complement's O(m r²) and without its ill-conditioning (the
-    step lies in ker G by construction), so no refinement is needed. Δt goes into
-    ``work``'s d; Hb is read, not overwritten.
-
-    Returns (ok, λ²): ok False when the reduced Hessian's factor fails; λ² = −gᵀΔt."""
-    models, offsets = geo[GEO_MODELS], geo[GEO_OFFSETS]
-    d_out, R, y, Y = work[W_STEP], work[W_SCHUR], work[W_REDUCED], work[W_Y]
-    m = g.shape[0]
+def _null_space_solve(g, Hb, A, dk, models, offsets, d_out, R, y, Y):
+    """:func:`null_space_step`'s work for a dk (a literal where the caller knows it):
+    the reduced system's shares, its factor and solve, Δt = A y into d_out. Returns
+    (ok, λ²)."""
     for k in range(dk):
         y[k] = 0.0
         for q in range(dk):
@@ -640,13 +633,31 @@ def null_space_step(g, Hb, A, dk, geo, work):
     ok = _schur_cholesky(R, dk)
     _schur_solve(R, dk, y)
     lam2 = 0.0
-    for a in range(m):
+    for a in range(g.shape[0]):
         v = 0.0
         for k in range(dk):
             v += A[a, k] * y[k]
         d_out[a] = v
         lam2 -= g[a] * v
     return ok, lam2
+
+
+@njit(inline=True)
+def null_space_step(g, Hb, A, dk, geo, work):
+    """The Newton step Δt = −A (Aᵀ H A)⁻¹ Aᵀ g on {G t + w = 0} through the dk×dk reduced
+    Hessian in the basis A (m, dk) of ker G (:func:`null_basis`, dk ≤ r ≤ 6): O(m dk²),
+    no larger than the Schur complement's O(m r²) and without its ill-conditioning (the
+    step lies in ker G by construction), so no refinement is needed. Δt goes into
+    ``work``'s d; Hb is read, not overwritten. dk = 6 (four hard contacts, three soft
+    ones) runs with the literal size, which the compiler unrolls: the same sums in the
+    same order.
+
+    Returns (ok, λ²): ok False when the reduced Hessian's factor fails; λ² = −gᵀΔt."""
+    models, offsets = geo[GEO_MODELS], geo[GEO_OFFSETS]
+    d_out, R, y, Y = work[W_STEP], work[W_SCHUR], work[W_REDUCED], work[W_Y]
+    if dk == 6:
+        return _null_space_solve(g, Hb, A, 6, models, offsets, d_out, R, y, Y)
+    return _null_space_solve(g, Hb, A, dk, models, offsets, d_out, R, y, Y)
 
 
 @njit(inline=True)
