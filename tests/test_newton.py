@@ -463,6 +463,26 @@ def test_the_borderless_schur_step_is_the_bordered_one(grasp, kappa_rel, c_scale
         assert np.array_equal(work[slot], general[slot], equal_nan=True)
 
 
+@settings(max_examples=80)
+@given(r=st.integers(1, 6), seed=st.integers(0, 2**32 - 1),
+       bad=st.sampled_from([None, np.inf, -np.inf, np.nan, 0.0]), where=st.integers(0, 20))
+def test_the_borderless_factor_check_is_the_solve_of_zeros(r, seed, bad, where):
+    """Without a border the Schur step skips z2 = S⁻¹ 0 (step_kernels._kkt_factor) and
+    fails where that solve would have given NaN: _finite_factor is False exactly there,
+    for factors with an infinite, NaN or zero entry anywhere in their lower triangle."""
+    from gfobench.solvers.newton import step_kernels
+
+    rng = np.random.default_rng(seed)
+    L = np.tril(rng.normal(size=(6, 6)))
+    L[np.diag_indices(6)] = np.abs(np.diag(L)) + 0.1
+    if bad is not None:
+        rows, cols = np.tril_indices(r)
+        L[rows[where % rows.size], cols[where % rows.size]] = bad
+    x = np.zeros(6)
+    step_kernels._schur_solve(L, r, x)
+    assert step_kernels._finite_factor(L, r) == (not np.isnan(x[:r]).any())
+
+
 def test_large_grasps_keep_the_schur_step():
     """dim ker G > rank G (m > 12): no null-space basis is formed."""
     grasp = instances.build("sphere-n8-s0-lr0.5")

@@ -102,10 +102,10 @@ def grt_times(GrT, y, sign, base, out):
 def _block_cholesky(Hb, inv, i, d):
     """In-place lower Cholesky factor of the block Hb[i, :d, :d], a pivot that rounding
     drives below PIVOT_FLOOR · max diag raised to that floor (a block holding an active
-    quadratic piece has curvatures 3/κ⁴ beside O(1) ones), the reciprocals of its diagonal
-    into inv[i, :d]: one division per pivot, and the factor's solves multiply (a division
-    costs several times a multiplication's throughput, and the solves' divisions are
-    chained); False when it is not finite."""
+    quadratic piece has curvatures 3/κ⁴ beside O(1) ones), and the reciprocals of its
+    diagonal into inv[i, :d]: one division per pivot, after which the factor's entries
+    and solves multiply (the solves' divisions were chains of dependent ones, each
+    several times a multiplication's cost); False when it is not finite."""
     top = 0.0
     for j in range(d):
         top = max(top, abs(Hb[i, j, j]))
@@ -188,6 +188,20 @@ def _schur_cholesky(S, r):
             for k in range(j):
                 v -= S[a, k] * S[j, k]
             S[a, j] = v / s
+    return True
+
+
+@njit(inline=True)
+def _finite_factor(S, r):
+    """Whether :func:`_schur_solve` of a zero right-hand side gives zeros with the factor
+    in S (r × r): no pivot zero or NaN and no entry below the diagonal infinite or NaN
+    (else it gives NaN)."""
+    for a in range(r):
+        if S[a, a] == 0.0 or S[a, a] != S[a, a]:
+            return False
+        for k in range(a):
+            if not np.isfinite(S[a, k]):
+                return False
     return True
 
 
@@ -303,8 +317,8 @@ def _hard_schur6(Hb, inv, GrT, offsets, n, Sr):
 @njit(inline=True)
 def _kkt_factor(Hb, inv, GrT, r, bordered, models, offsets, b, hss, Sr, grb, z2, Y, yb):
     """Factor the step's system: every block H_i = L_i L_iᵀ (in place in Hb, the
-    reciprocals of its diagonal in inv), the Schur
-    complement S = Gr H⁻¹ Grᵀ = L_S L_Sᵀ (in Sr), Gr H⁻¹ b (grb) and S⁻¹ Gr H⁻¹ b (z2).
+    reciprocals of its diagonal in inv), the Schur complement S = Gr H⁻¹ Grᵀ = L_S L_Sᵀ
+    (in Sr), Gr H⁻¹ b (grb) and S⁻¹ Gr H⁻¹ b (z2; zero without a border, not solved for).
 
     Returns (ok, coef): coef = h_ss − bᵀH⁻¹b + (Gr H⁻¹ b)ᵀ S⁻¹ (Gr H⁻¹ b), the border's
     Schur complement; ok False when a factor fails. Without a border (``bordered`` False:
@@ -346,11 +360,19 @@ def _kkt_factor(Hb, inv, GrT, r, bordered, models, offsets, b, hss, Sr, grb, z2,
             else:
                 bb += _block_schur(Hb, inv, i, 1, offsets[i], GrT, r, bordered, b, Sr, grb, Y,
                                    yb)
-    ok = _schur_cholesky(Sr, r) and ok
+    # S's factor with the literal r = 6 of a full-rank G, which the compiler unrolls (the
+    # same operations; _kkt_solve's solve with S likewise)
+    ok = (_schur_cholesky(Sr, 6) if r == 6 else _schur_cholesky(Sr, r)) and ok
+    coef = hss - bb
+    if not bordered:
+        # Gr H⁻¹ b = 0, so z2 = S⁻¹ 0 = 0 without the solve, and the step fails where
+        # that solve would have given NaN (and so a NaN coef)
+        for k in range(r):
+            z2[k] = 0.0
+        return ok and _finite_factor(Sr, r) and coef > 0.0, coef
     for k in range(r):
         z2[k] = grb[k]
     _schur_solve(Sr, r, z2)
-    coef = hss - bb
     for k in range(r):
         coef += grb[k] * z2[k]
     return ok and coef > 0.0, coef
@@ -385,7 +407,10 @@ def _kkt_solve(g, c, gs, Hb, inv, GrT, r, bordered, models, offsets, b, coef, Sr
         for a in range(m):
             bh += b[a] * d_out[a]
     gr_times(GrT, d_out, -1.0, c, nu)
-    _schur_solve(Sr, r, nu)
+    if r == 6:
+        _schur_solve(Sr, 6, nu)
+    else:
+        _schur_solve(Sr, r, nu)
     ds = 0.0
     if bordered:
         rhs = -gs + bh
