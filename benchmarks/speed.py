@@ -96,8 +96,10 @@ def side_by_side(build, repeats: int) -> dict:
     Each is the wall time of the whole ``solve``, its median over ``repeats``:
 
     * ``newton_s``: fresh Grasps (built before the clock starts) solved one after another,
-      the issue's measure — nothing cached across grasps in software; the CPU's caches
-      hold the solver's code and data from the previous call;
+      the issue's measure — nothing cached across grasps in software. The CPU's caches
+      hold the solver's code and data from the previous call, less what ``build()`` just
+      before it evicted: a two-disk solve took 2.8 µs on the same Grasp again, 6.0 µs
+      with ``instances.build`` before it (docs/newton.md);
     * ``newton_built_s``: the same with the Grasp built from its arrays inside the timed
       call (:func:`rebuilt`), so that no work hides in construction;
     * ``newton_evicted_s``: each solve right after :func:`evict_caches`;
