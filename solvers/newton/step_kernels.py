@@ -167,7 +167,17 @@ def _block_forward_columns(Hb, inv, i, d, Y, r):
 @njit(inline=True)
 def _schur_cholesky(S, r):
     """In-place lower Cholesky factor of the r×r Schur complement, pivot floor as for the
-    blocks; False when it is not finite."""
+    blocks; False when it is not finite. At r = 6 (a full-rank G, four hard or three soft
+    contacts' ker G) with the literal size, which the compiler unrolls: the same
+    operations."""
+    if r == 6:
+        return _cholesky(S, 6)
+    return _cholesky(S, r)
+
+
+@njit(inline=True)
+def _cholesky(S, r):
+    """:func:`_schur_cholesky` for a given r (a literal where the caller knows it)."""
     top = 0.0
     for j in range(r):
         top = max(top, abs(S[j, j]))
@@ -207,7 +217,17 @@ def _finite_factor(S, r):
 
 @njit(inline=True)
 def _schur_solve(S, r, x):
-    """x ← S⁻¹ x with S's factor."""
+    """x ← S⁻¹ x with S's factor; at r = 6 with the literal size, as
+    :func:`_schur_cholesky`."""
+    if r == 6:
+        _substitute(S, 6, x)
+    else:
+        _substitute(S, r, x)
+
+
+@njit(inline=True)
+def _substitute(S, r, x):
+    """:func:`_schur_solve` for a given r: the forward and back substitutions."""
     for a in range(r):
         v = x[a]
         for k in range(a):
@@ -360,9 +380,7 @@ def _kkt_factor(Hb, inv, GrT, r, bordered, models, offsets, b, hss, Sr, grb, z2,
             else:
                 bb += _block_schur(Hb, inv, i, 1, offsets[i], GrT, r, bordered, b, Sr, grb, Y,
                                    yb)
-    # S's factor with the literal r = 6 of a full-rank G, which the compiler unrolls (the
-    # same operations; _kkt_solve's solve with S likewise)
-    ok = (_schur_cholesky(Sr, 6) if r == 6 else _schur_cholesky(Sr, r)) and ok
+    ok = _schur_cholesky(Sr, r) and ok
     coef = hss - bb
     if not bordered:
         # Gr H⁻¹ b = 0, so z2 = S⁻¹ 0 = 0 without the solve, and the step fails where
@@ -407,10 +425,7 @@ def _kkt_solve(g, c, gs, Hb, inv, GrT, r, bordered, models, offsets, b, coef, Sr
         for a in range(m):
             bh += b[a] * d_out[a]
     gr_times(GrT, d_out, -1.0, c, nu)
-    if r == 6:
-        _schur_solve(Sr, 6, nu)
-    else:
-        _schur_solve(Sr, r, nu)
+    _schur_solve(Sr, r, nu)
     ds = 0.0
     if bordered:
         rhs = -gs + bh
