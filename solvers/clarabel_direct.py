@@ -29,6 +29,7 @@ the conic data (when not kept) and Clarabel's setup, ``solve_time_s`` = Clarabel
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 
@@ -70,6 +71,21 @@ class ClarabelModel:
     data: ConicData
     settings: clarabel.DefaultSettings
     objective_scale: float
+
+
+def relaxations(strict: float, level: float) -> list[float]:
+    """The ``tol_feas`` values tried after ``strict`` ends ``AlmostSolved``, loosest last:
+    every power of ten between ``strict`` and the accuracy level's own ``level``, then
+    ``level`` (none when ``strict`` is not stricter). A factor of ten at a time, because the
+    level's own can be far worse than the strictest one that ends Solved: on
+    ``cylinder-soft-n12-s8378-lr0.99`` 1e-10 ends AlmostSolved, 1e-9 Solved with an
+    equilibrium residual of 9.3e-7 and V_0 1.8e-6 below the optimum, and the level's 1e-7
+    Solved with 6.5e-5 and 1.2e-4 below (docs/solvers.md)."""
+    if not strict < level:
+        return []
+    powers = [10.0 ** e for e in range(math.floor(math.log10(strict)) + 1,
+                                       math.ceil(math.log10(level)))]
+    return [tol for tol in powers if strict < tol < level] + [level]
 
 
 class _ClarabelSolver(Solver):
@@ -116,16 +132,19 @@ class _ClarabelSolver(Solver):
         setup = time.perf_counter() - start
         solution = solver.solve()
         iterations, solve_time = int(solution.iterations), float(solution.solve_time)
-        level = backend_settings.tolerances("clarabel", settings)["tol_feas"]
-        if str(solution.status) == "AlmostSolved" and model.settings.tol_feas < level:
-            # the stricter feasibility could not be reached: the answer at the level's own
-            # (judged by the checker and the reference like any other)
-            tighter, model.settings.tol_feas = model.settings.tol_feas, level
+        strict = model.settings.tol_feas
+        for looser in relaxations(strict, backend_settings.tolerances("clarabel",
+                                                                      settings)["tol_feas"]):
+            if str(solution.status) != "AlmostSolved":
+                break
+            # the stricter feasibility could not be reached: the same model at the next
+            # looser one (each answer judged by the checker and the reference like any other)
+            model.settings.tol_feas = looser
             solver.update(settings=model.settings)
             solution = solver.solve()
             iterations += int(solution.iterations)
             solve_time += float(solution.solve_time)
-            model.settings.tol_feas = tighter
+        answered_at, model.settings.tol_feas = model.settings.tol_feas, strict
         raw = str(solution.status)
         x = np.asarray(solution.x)
         fields = {
@@ -133,7 +152,7 @@ class _ClarabelSolver(Solver):
             "setup_time_s": setup,
             "solve_time_s": solve_time,
             "info": {"raw_status": raw, "backend_options": backend_settings.tolerances(
-                "clarabel", settings) | {"tol_feas": model.settings.tol_feas}
+                "clarabel", settings) | {"tol_feas": answered_at}
                 | self.native_options(), "model_built": built},
         }
         return common.conclude(
@@ -161,7 +180,9 @@ class ClarabelBarrier(_ClarabelSolver):
 
     Its ``tol_feas`` is a thousandth of the level's tolerance at ``low`` and ``default``
     (1e-10 at ``high`` too, where a thousandth ends AlmostSolved; where the stricter one
-    ends AlmostSolved, the same model is solved again at the level's own): Clarabel measures
+    ends AlmostSolved, the same model is solved again ten times looser at a time, up to the
+    level's own, :func:`relaxations`; ``info["backend_options"]["tol_feas"]`` is the one
+    answered at): Clarabel measures
     primal feasibility relative to the norms of the equilibrated data, which the
     power-cone rows dominate, and near the boundary of the feasible set (V_0 in the
     thousands) the equilibrium residual at the level's own tolerance reached 200 times

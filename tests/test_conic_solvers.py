@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from functools import cache
 from pathlib import Path
+from types import SimpleNamespace
 
 import cvxpy as cp
 import numpy as np
@@ -298,6 +299,59 @@ def test_a_backend_that_raises_gives_failed(monkeypatch):
         result = get(sid).solve(grasp("twodisk-rest"))
         assert result.status == "failed"
         assert "backend exploded" in result.info["message"]
+
+
+def test_the_relaxations_of_tol_feas_go_a_power_of_ten_at_a_time_to_the_level():
+    assert clarabel_direct.relaxations(1e-10, 1e-7) == [1e-9, 1e-8, 1e-7]
+    assert clarabel_direct.relaxations(1e-10, 1e-9) == [1e-9]
+    assert clarabel_direct.relaxations(3e-10, 5e-8) == [1e-9, 1e-8, 5e-8]
+    assert clarabel_direct.relaxations(1e-7, 1e-7) == []
+    assert clarabel_direct.relaxations(1e-6, 1e-7) == []
+
+
+def test_an_almost_solved_barrier_is_solved_again_one_relaxation_at_a_time(monkeypatch):
+    """Clarabel ending AlmostSolved below tol_feas 1e-8 (made so here): the same model is
+    solved at 1e-9, then 1e-8, whose answer is the result's; the iterations and solve
+    times add up, and the kept model is left at the strict 1e-10."""
+    real = clarabel_direct.clarabel.DefaultSolver
+    asked = []
+
+    class AlmostBelow1e8:
+        def __init__(self, *args):
+            self.settings = args[-1]
+            self.solver = real(*args)
+
+        def update(self, settings):
+            self.settings = settings
+            self.solver.update(settings=settings)
+
+        def solve(self):
+            asked.append(self.settings.tol_feas)
+            solution = self.solver.solve()
+            status = "AlmostSolved" if self.settings.tol_feas < 1e-8 else str(solution.status)
+            return SimpleNamespace(status=status, iterations=5, solve_time=1e-3,
+                                   x=solution.x, z=solution.z, obj_val=solution.obj_val)
+
+    monkeypatch.setattr(clarabel_direct.clarabel, "DefaultSolver", AlmostBelow1e8)
+    s = get("barrier:clarabel-direct")
+    result = s.solve(grasp("nosecone"))
+    assert asked == [1e-10, 1e-9, 1e-8]
+    assert result.status == "optimal" and check(grasp("nosecone"), result.forces).passed
+    assert result.info["backend_options"]["tol_feas"] == 1e-8
+    assert result.iterations == 15 and result.solve_time_s == pytest.approx(3e-3)
+    (model,) = s._models.values()
+    assert model.settings.tol_feas == 1e-10
+
+
+def test_a_soft_grasp_near_the_boundary_gets_forces_the_checker_accepts():
+    """cylinder-soft-n12-s8378-lr0.99 ends AlmostSolved at the strict tol_feas: answered
+    at the level's own 1e-7 its forces left an equilibrium residual of 6.5e-5 and V_0
+    1.2e-4 below the optimum; the next looser 1e-9 passes (docs/solvers.md)."""
+    g = instances.build("cylinder-soft-n12-s8378-lr0.99")
+    result = get("barrier:clarabel-direct").solve(g)
+    assert result.status == "optimal", result.info
+    assert check(g, result.forces).passed
+    assert result.objective == pytest.approx(get("barrier:ipopt").solve(g).objective, rel=1e-5)
 
 
 def test_a_solver_error_inside_cvxpy_gives_failed_with_the_raw_status(monkeypatch):
