@@ -47,6 +47,9 @@ from .clarabel_api import clarabel_settings, margin_objective
 
 #: Clarabel status → outcome (anything else, e.g. AlmostSolved, is ``failed``)
 OUTCOME = {"Solved": "solved", "PrimalInfeasible": "infeasible", "MaxTime": "timeout"}
+#: Clarabel's statuses of a solve that did not reach a stricter ``tol_feas`` than the
+#: accuracy level's: the same model is solved again at the next of :func:`relaxations`
+RELAXED = ("AlmostSolved", "InsufficientProgress", "NumericalError")
 
 
 @dataclass
@@ -74,7 +77,8 @@ class ClarabelModel:
 
 
 def relaxations(strict: float, level: float) -> list[float]:
-    """The ``tol_feas`` values tried after ``strict`` ends ``AlmostSolved``, loosest last:
+    """The ``tol_feas`` values tried after ``strict`` ends in a status of :data:`RELAXED`
+    (``AlmostSolved``, ``InsufficientProgress``, ``NumericalError``), loosest last:
     every power of ten between ``strict`` and the accuracy level's own ``level``, then
     ``level`` (none when ``strict`` is not stricter). A factor of ten at a time, because the
     level's own can be far worse than the strictest one that ends Solved: on
@@ -135,10 +139,10 @@ class _ClarabelSolver(Solver):
         strict = model.settings.tol_feas
         for looser in relaxations(strict, backend_settings.tolerances("clarabel",
                                                                       settings)["tol_feas"]):
-            if str(solution.status) != "AlmostSolved":
+            if str(solution.status) not in RELAXED:
                 break
-            # the stricter feasibility could not be reached: the same model at the next
-            # looser one (each answer judged by the checker and the reference like any other)
+            # the stricter feasibility was not reached: the same model at the next looser
+            # one (each answer judged by the checker and the reference like any other)
             model.settings.tol_feas = looser
             solver.update(settings=model.settings)
             solution = solver.solve()
@@ -180,9 +184,9 @@ class ClarabelBarrier(_ClarabelSolver):
 
     Its ``tol_feas`` is a thousandth of the level's tolerance at ``low`` and ``default``
     (1e-10 at ``high`` too, where a thousandth ends AlmostSolved; where the stricter one
-    ends AlmostSolved, the same model is solved again ten times looser at a time, up to the
-    level's own, :func:`relaxations`; ``info["backend_options"]["tol_feas"]`` is the one
-    answered at): Clarabel measures
+    ends in a status of :data:`RELAXED`, the same model is solved again ten times looser at
+    a time, up to the level's own, :func:`relaxations`;
+    ``info["backend_options"]["tol_feas"]`` is the one answered at): Clarabel measures
     primal feasibility relative to the norms of the equilibrated data, which the
     power-cone rows dominate, and near the boundary of the feasible set (V_0 in the
     thousands) the equilibrium residual at the level's own tolerance reached 200 times

@@ -309,14 +309,16 @@ def test_the_relaxations_of_tol_feas_go_a_power_of_ten_at_a_time_to_the_level():
     assert clarabel_direct.relaxations(1e-6, 1e-7) == []
 
 
-def test_an_almost_solved_barrier_is_solved_again_one_relaxation_at_a_time(monkeypatch):
-    """Clarabel ending AlmostSolved below tol_feas 1e-8 (made so here): the same model is
+@pytest.mark.parametrize("status", clarabel_direct.RELAXED)
+def test_a_barrier_short_of_the_strict_tol_feas_is_solved_again_one_relaxation_at_a_time(
+        monkeypatch, status):
+    """Clarabel ending ``status`` below tol_feas 1e-8 (made so here): the same model is
     solved at 1e-9, then 1e-8, whose answer is the result's; the iterations and solve
     times add up, and the kept model is left at the strict 1e-10."""
     real = clarabel_direct.clarabel.DefaultSolver
     asked = []
 
-    class AlmostBelow1e8:
+    class ShortBelow1e8:
         def __init__(self, *args):
             self.settings = args[-1]
             self.solver = real(*args)
@@ -328,11 +330,12 @@ def test_an_almost_solved_barrier_is_solved_again_one_relaxation_at_a_time(monke
         def solve(self):
             asked.append(self.settings.tol_feas)
             solution = self.solver.solve()
-            status = "AlmostSolved" if self.settings.tol_feas < 1e-8 else str(solution.status)
-            return SimpleNamespace(status=status, iterations=5, solve_time=1e-3,
-                                   x=solution.x, z=solution.z, obj_val=solution.obj_val)
+            short = self.settings.tol_feas < 1e-8
+            return SimpleNamespace(status=status if short else str(solution.status),
+                                   iterations=5, solve_time=1e-3, x=solution.x, z=solution.z,
+                                   obj_val=solution.obj_val)
 
-    monkeypatch.setattr(clarabel_direct.clarabel, "DefaultSolver", AlmostBelow1e8)
+    monkeypatch.setattr(clarabel_direct.clarabel, "DefaultSolver", ShortBelow1e8)
     s = get("barrier:clarabel-direct")
     result = s.solve(grasp("nosecone"))
     assert asked == [1e-10, 1e-9, 1e-8]
@@ -343,11 +346,14 @@ def test_an_almost_solved_barrier_is_solved_again_one_relaxation_at_a_time(monke
     assert model.settings.tol_feas == 1e-10
 
 
-def test_a_soft_grasp_near_the_boundary_gets_forces_the_checker_accepts():
-    """cylinder-soft-n12-s8378-lr0.99 ends AlmostSolved at the strict tol_feas: answered
-    at the level's own 1e-7 its forces left an equilibrium residual of 6.5e-5 and V_0
-    1.2e-4 below the optimum; the next looser 1e-9 passes (docs/solvers.md)."""
-    g = instances.build("cylinder-soft-n12-s8378-lr0.99")
+@pytest.mark.parametrize("name", ["cylinder-soft-n12-s8378-lr0.99", "cylinder-mixed-n6-s1-lr0.9"])
+def test_soft_grasps_short_of_the_strict_tol_feas_get_forces_the_checker_accepts(name):
+    """Grasps on which Clarabel ends short of the strict tol_feas (docs/solvers.md):
+    cylinder-soft-n12-s8378-lr0.99 AlmostSolved, answered at the level's own 1e-7 with an
+    equilibrium residual of 6.5e-5 and V_0 1.2e-4 below the optimum, where 1e-9 passes;
+    cylinder-mixed-n6-s1-lr0.9 (the default suite's) InsufficientProgress, failed, where
+    the looser ones end Solved."""
+    g = instances.build(name)
     result = get("barrier:clarabel-direct").solve(g)
     assert result.status == "optimal", result.info
     assert check(g, result.forces).passed
