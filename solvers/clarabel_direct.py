@@ -142,8 +142,11 @@ class _ClarabelSolver(Solver):
             if str(solution.status) not in RELAXED:
                 break
             # the stricter feasibility was not reached: the same model at the next looser
-            # one (each answer judged by the checker and the reference like any other)
+            # one (each answer judged by the checker and the reference like any other),
+            # in what is left of the time limit
             model.settings.tol_feas = looser
+            if time_limit is not None:
+                model.settings.time_limit = max(0.0, start + time_limit - time.perf_counter())
             solver.update(settings=model.settings)
             solution = solver.solve()
             iterations += int(solution.iterations)

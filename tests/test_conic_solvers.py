@@ -314,9 +314,10 @@ def test_a_barrier_short_of_the_strict_tol_feas_is_solved_again_one_relaxation_a
         monkeypatch, status):
     """Clarabel ending ``status`` below tol_feas 1e-8 (made so here): the same model is
     solved at 1e-9, then 1e-8, whose answer is the result's; the iterations and solve
-    times add up, and the kept model is left at the strict 1e-10."""
+    times add up, the kept model is left at the strict 1e-10, and with a time limit each
+    try gets what is left of it."""
     real = clarabel_direct.clarabel.DefaultSolver
-    asked = []
+    asked, limits = [], []
 
     class ShortBelow1e8:
         def __init__(self, *args):
@@ -329,6 +330,7 @@ def test_a_barrier_short_of_the_strict_tol_feas_is_solved_again_one_relaxation_a
 
         def solve(self):
             asked.append(self.settings.tol_feas)
+            limits.append(self.settings.time_limit)
             solution = self.solver.solve()
             short = self.settings.tol_feas < 1e-8
             return SimpleNamespace(status=status if short else str(solution.status),
@@ -344,6 +346,11 @@ def test_a_barrier_short_of_the_strict_tol_feas_is_solved_again_one_relaxation_a
     assert result.iterations == 15 and result.solve_time_s == pytest.approx(3e-3)
     (model,) = s._models.values()
     assert model.settings.tol_feas == 1e-10
+    # with a time limit, each try gets what is left of it
+    asked.clear()
+    limits.clear()
+    assert s.solve(grasp("nosecone"), time_limit=60.0).status == "optimal"
+    assert limits[0] == 60.0 and 0.0 <= limits[2] < limits[1] < 60.0
 
 
 @pytest.mark.parametrize("name", ["cylinder-soft-n12-s8378-lr0.99", "cylinder-mixed-n6-s1-lr0.9"])
