@@ -248,6 +248,92 @@ def test_a_trivial_kernel_is_an_ordinary_case(solver_id):
     assert result.objective == pytest.approx(oracle.barrier_optimum(grasp).V, rel=V_TOL)
 
 
+# -- the solvers' coordinates: a soft contact's torsion as m/e -----------------------------
+def with_torsion(grasp: Grasp, torsion: float) -> Grasp:
+    """``grasp`` with every soft contact's torsion coefficient μ_τ = ``torsion`` [m]."""
+    fields = {name: getattr(grasp, name) for name, _, _ in RECORD_FIELDS}
+    fields["torsion"] = np.where(np.isnan(grasp.torsion), np.nan, torsion)
+    return Grasp(name=grasp.name, models=grasp.models, **fields)
+
+
+@settings(max_examples=40)
+@given(models=MODEL_LISTS, seed=st.integers(0, 2**31))
+def test_the_torsion_coordinates_describe_the_same_equilibrium_set(models, seed):
+    """t = D t̃ maps {G̃r t̃ + w̃r = 0} onto {G t + w = 0}, G̃r has orthonormal rows and T̃
+    maps its multipliers: yᵀ(G̃r t̃ + w̃r) = (T̃ y)ᵀ(G D t̃ + w) for every t̃ and y."""
+    grasp = oracle.loaded_grasp(seed, models, 1.0)
+    geo, GrT, wr, T, _, _ = kernels.prepare(grasp.record, grasp.models)
+    GrT_s, wr_s, T_s, D = kernels.torsion_coordinates(geo, GrT, wr, T)
+    soft = grasp.models == 1
+    assert np.all(geo[layout_kernels.GEO_E][soft] == 1.0)
+    if not soft.any():
+        assert GrT_s is GrT and wr_s is wr and T_s is T and D.size == 0
+        return
+    assert np.allclose(D[grasp.offsets[:-1][soft] + 3], grasp.torsion[soft] / grasp.mu[soft])
+    assert np.allclose(GrT_s.T @ GrT_s, np.eye(GrT.shape[1]), atol=1e-12)
+    rng = np.random.default_rng(seed)
+    t_s, y = rng.normal(size=grasp.size), rng.normal(size=GrT.shape[1])
+    left = y @ (GrT_s.T @ t_s + wr_s)
+    right = (T_s @ y) @ (grasp.G @ (D * t_s) + grasp.external_wrench)
+    assert left == pytest.approx(right, rel=1e-8, abs=1e-10 * (1 + abs(left)))
+    if grasp.equilibrium.in_range:
+        t_s -= GrT_s @ (GrT_s.T @ t_s + wr_s)
+        assert check(grasp, D * t_s).equilibrium_residual < 1e-10
+
+
+@pytest.mark.parametrize("solver_id", SOLVERS)
+def test_a_soft_contact_of_the_least_torsion_coefficient_is_solved(solver_id):
+    """twodisk-soft at μ_τ = 1e-9 m, the format's least: the torsion's curvature is
+    1/e² ≈ 6e17 beside the forces' in t, and both solvers ended 'iteration limit' there
+    before they ran in t̃ (the oracle's V_0 = 0.5526…)."""
+    grasp = with_torsion(instances.build("twodisk-soft"), 1e-9)
+    optimum = oracle.barrier_optimum(grasp)
+    assert_matches(grasp, get(solver_id).solve(grasp), optimum, "default")
+
+
+#: a soft contact with μ_τ = 1e-7 m and three hard ones on a 4 cm sphere: margin s* =
+#: 87.6 N, which phase I had certified as s* ≤ −1.05e4 N from a negative decrement
+SOFT_AND_HARD = Grasp.from_contacts("soft-and-hard", [
+    Contact((0.009587538405273164, -0.024659260072585558, 0.03),
+            (-0.2396884601318291, 0.6164815018146389, -0.75), "soft", 0.5, 1.0, 1000.0,
+            (1.0, 1.0, 1.0), 1e-7),
+    Contact((-0.034732249361855996, 0.017136827427089704, 0.01),
+            (0.8683062340463998, -0.4284206856772426, -0.25), "hard", 0.5, 1.0, 1000.0,
+            (1.0, 1.0, 1.0)),
+    Contact((0.037186240346521994, 0.010825134128069713, -0.01),
+            (-0.9296560086630499, -0.27062835320174283, 0.25), "hard", 0.5, 1.0, 1000.0,
+            (1.0, 1.0, 1.0)),
+    Contact((-0.013736176373005768, -0.022612329792608236, -0.03),
+            (0.3434044093251442, 0.5653082448152059, 0.75), "hard", 0.5, 1.0, 1000.0,
+            (1.0, 1.0, 1.0)),
+], external_wrench=(0.0, 0.0, -2.0, 0.0, 0.0, 0.0))
+
+
+def test_phase1_finds_the_margin_of_a_soft_contact_of_small_torsion():
+    grasp = SOFT_AND_HARD
+    result = get("barrier:newton-phase1").solve(grasp)
+    assert_matches(grasp, result, oracle.barrier_optimum(grasp), "default")
+
+
+def test_phase1_claims_no_margin_bound_that_the_margin_contradicts():
+    """Two 10 mN jaws overloaded 1.1×, a frictionless contact of fmin = 1e-9 N on top:
+    phase I started 1e-9 N inside the worst row (τ₀ = 2e9), and its broken first
+    centring claimed s* ≤ −6.6e-4 N where s* = −1.56e-4 N. Its claim s + γ must bound
+    the margin from above, and the certificate must hold."""
+    jaws = [Contact((x, 0.0, 0.0), (-np.sign(x), 0.0, 0.0), "hard", 0.5, 1e-3, 1e-2,
+                    (1.0, 1.0, 1.0)) for x in (-0.02, 0.02)]
+    top = Contact((0.0, 0.0, 0.02), (0.0, 0.0, -1.0), "frictionless", None, 1e-9, 1e-2,
+                  (1.0, 1.0))
+    grasp = Grasp.from_contacts("jaws", [*jaws, top],
+                                external_wrench=(0, 0, -0.00983869799878271, 0, 0, 0))
+    s_star = oracle.margin(grasp)
+    assert -2e-4 < s_star < -1e-4
+    result = get("barrier:newton-phase1").solve(grasp)
+    assert result.status == "infeasible"
+    assert check(grasp, None, result.certificate).certificate_verified
+    assert result.info["phase1_margin"] + result.info["phase1_gap"] >= s_star - 1e-12
+
+
 def test_options_and_warm_start_are_recorded():
     rest = get("barrier:newton").solve(TWODISK_REST)
     grasp = instances.build("twodisk-w1")

@@ -124,11 +124,13 @@ def solve_one(record, models, kappa_rel, eps, m_factor, max_reductions, max_iter
         wrench, kappa_rel, eps, max_iter, np.empty(0), t, u, scr, work,
     )
     if code == kernels.NOT_IN_OMEGA:
-        geo, GrT, wr, _, _, _ = kernels.prepare(record, models)
+        geo, GrT, wr, _, _, _, D = kernels.solver_problem(record, models)
         scale = np.max(fmax)
+        kernels.rescale(t, D, True)
         code, V, s = procedure(t, kappa, s, geo, GrT, wr, eps, m_factor, max_reductions,
                                max_iter, safety, grid_steps, box_floor * scale,
                                threshold_rel * scale, gap_rel * scale)
+        kernels.rescale(t, D, False)
     if code != kernels.OPTIMAL:
         t[:] = np.nan
         V = np.nan

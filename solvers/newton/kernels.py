@@ -16,13 +16,14 @@ import numpy as np
 
 from gfobench.problems import equilibrium
 from gfobench.problems._jit import njit
-from gfobench.problems.contacts import FRICTIONLESS
+from gfobench.problems.contacts import FRICTIONLESS, SOFT
 from gfobench.problems.cost import phi_at
 
 from .layout_kernels import (
     ARMIJO,
     BAD_START,
     CONVERGED,
+    GEO_E,
     GEO_FMIN,
     GEO_MODELS,
     GEO_OFFSETS,
@@ -305,7 +306,8 @@ def barrier_core(positions, normals, models, mu, fmin, fmax, weights, torsion,
     projected onto the equilibrium set, or else the best projected multiple of the nominal
     squeeze (:func:`squeeze_start`), lifted off p_i = 0; when
     it lies outside Ω^κ̄, the loose phase (:func:`loose_phase`, from K = LOOSE_KAPPA ·
-    min fmin) comes first (its steps are counted).
+    min fmin) comes first (its steps are counted). Newton runs in the coordinates of
+    :func:`torsion_coordinates`; warm and t_out are in t.
 
     Parameters
     ----------
@@ -328,7 +330,14 @@ def barrier_core(positions, normals, models, mu, fmin, fmax, weights, torsion,
         u_out[:] = u
         return OUTSIDE_RANGE, np.nan, 0, kappa
     geo = contact_geometry(models, normals, mu, fmin, fmax, weights, torsion)
-    GrT = np.ascontiguousarray(Gr.T)
+    GrT, wr, _, D = torsion_coordinates(geo, np.ascontiguousarray(Gr.T), wr, T)
+    if D.shape[0]:
+        if warm.shape[0] == D.shape[0]:
+            warm = warm / D
+        code, V, steps, kappa = reduced_core(geo, GrT, wr, kappa, eps, max_iter, warm, t_out,
+                                             scr, work)
+        rescale(t_out, D, False)
+        return code, V, steps, kappa
     return reduced_core(geo, GrT, wr, kappa, eps, max_iter, warm, t_out, scr, work)
 
 
@@ -392,6 +401,93 @@ def prepare(record, models):
     rank, Gr, wr, t_p, residual, u, T = equilibrium.reduce_equilibrium(G, wrench, scale, True)
     geo = contact_geometry(models, normals, mu, fmin, fmax, weights, torsion)
     return geo, np.ascontiguousarray(Gr.T), wr, T, residual, u
+
+
+@njit
+def torsion_coordinates(geo, GrT, wr, T):
+    """The reduced problem of :func:`prepare` in the solvers' coordinates t̃, in which a
+    soft contact's torsional moment m [N·m] is the component m/e [N] (e = μ_τ/μ): t = D t̃,
+    D (m,) e at those components and 1 elsewhere. σ reads a soft contact's m only as m/e,
+    so its friction cone α‖(p, m/e)‖ ≤ n·p is round in t̃ and every V, σ and certificate
+    (λ, u) is the same at t = D t̃; in t, the torsion's curvature is 1/e² beside the
+    forces' (2.5e13 at μ_τ = 1e-7 m, μ = 0.5), which spoiled the Newton steps near a cone's
+    boundary (a negative decrement) and the Euclidean start and projections.
+
+    Gr D t̃ + wr = 0 is row-reduced again from the QR factors of D Grᵀ = Q R (modified
+    Gram–Schmidt, twice; O(m r²)): G̃rᵀ = Q, w̃r = R⁻ᵀ wr and T̃ = T R⁻¹, since
+    yᵀ(Qᵀ t̃ + R⁻ᵀ wr) = (T R⁻¹ y)ᵀ(G t + w). The rank and the range test stay those of
+    G itself (:func:`prepare`). geo's e of each soft contact is set to 1 in place.
+
+    Returns
+    -------
+    (GrT (m, r), wr (r,), T (6, r), D): the inputs themselves and D of length 0 when no
+    contact is soft (the answers of such grasps do not change by a bit), else D (m,).
+    """
+    models, offsets, e = geo[GEO_MODELS], geo[GEO_OFFSETS], geo[GEO_E]
+    m, r = GrT.shape
+    D = np.ones(m)
+    soft = False
+    for i in range(models.shape[0]):
+        if models[i] == SOFT:
+            D[offsets[i] + 3] = e[i]
+            e[i] = 1.0
+            soft = True
+    if not soft:
+        return GrT, wr, T, D[:0]
+    Q = np.empty((m, r))
+    R = np.zeros((r, r))
+    for k in range(r):
+        for a in range(m):
+            Q[a, k] = D[a] * GrT[a, k]
+        for _ in range(2):
+            for j in range(k):
+                c = 0.0
+                for a in range(m):
+                    c += Q[a, j] * Q[a, k]
+                R[j, k] += c
+                for a in range(m):
+                    Q[a, k] -= c * Q[a, j]
+        norm = 0.0
+        for a in range(m):
+            norm += Q[a, k] * Q[a, k]
+        norm = np.sqrt(norm)
+        R[k, k] = norm
+        for a in range(m):
+            Q[a, k] /= norm
+    wr_s = np.empty(r)
+    T_s = np.empty((T.shape[0], r))
+    for k in range(r):
+        # forward substitution with Rᵀ (lower): wr_s = R⁻ᵀ wr, and each row of T R⁻¹
+        v = wr[k]
+        for j in range(k):
+            v -= R[j, k] * wr_s[j]
+        wr_s[k] = v / R[k, k]
+        for a in range(T.shape[0]):
+            v = T[a, k]
+            for j in range(k):
+                v -= T_s[a, j] * R[j, k]
+            T_s[a, k] = v / R[k, k]
+    return Q, wr_s, T_s, D
+
+
+@njit
+def solver_problem(record, models):
+    """:func:`prepare` in the solvers' coordinates t̃ (:func:`torsion_coordinates`): (geo,
+    GrT, wr, T, residual, u_out, D), t = D t̃ (D of length 0: t̃ = t)."""
+    geo, GrT, wr, T, residual, u = prepare(record, models)
+    GrT, wr, T, D = torsion_coordinates(geo, GrT, wr, T)
+    return geo, GrT, wr, T, residual, u, D
+
+
+@njit
+def rescale(t, D, inverse):
+    """t (m,) ← D t (t̃ to t), or D⁻¹ t with ``inverse`` (t to t̃), in place; nothing for a
+    D of length 0 (:func:`torsion_coordinates`)."""
+    for a in range(D.shape[0]):
+        if inverse:
+            t[a] /= D[a]
+        else:
+            t[a] *= D[a]
 
 
 @njit

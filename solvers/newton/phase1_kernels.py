@@ -41,6 +41,10 @@ from .value_kernels import max_sigma
 CENTRED = 1e-14
 #: phase I: below λ² ≤ PHASE1_NEAR a full step in the domain is taken without Armijo
 PHASE1_NEAR = 1e-4
+#: phase I: a decrement λ² < −UNTRUSTED is no rounding of a centred point's but a Newton
+#: system too ill-conditioned to solve (SINGULAR): counted as centred, it had certified a
+#: margin ≈ −1e4 N on a grasp of margin +88 N
+UNTRUSTED = 1e-7
 #: phase I: the barrier parameter grows by this factor per outer iteration
 TAU_GROWTH = 10.0
 #: phase I: outer iterations allowed
@@ -220,7 +224,10 @@ def phase1(t, geo, GrT, wr, max_iter, gap_tol, box, bound):
 
     ``t`` (m,) is a point of the affine set (strictly inside ``box``, :func:`make_box`,
     whose bounds join the constraints); it is overwritten. The start is
-    s = −max σ(t) − min fmin and τ₀ = Σ ∂(barriers)/∂s there (∂F/∂s = 0). After each
+    s = −max σ(t) − max(min fmin, |max σ(t)|), so that the worst row's slack is of the
+    order of its own σ (with min fmin = 1e-9 N beside a σ of 8e-4 N it was 1e-9: τ₀ was
+    2e9 and the path's first centring ended in a broken step), and τ₀ = Σ ∂(barriers)/∂s
+    there (∂F/∂s = 0). After each
     centring, with the duality gap γ = (barrier parameter)/τ ≥ s* − s:
 
     * s > 0 and γ ≤ s: FEASIBLE (t strictly inside, margin s ≥ s*/2);
@@ -248,7 +255,7 @@ def phase1(t, geo, GrT, wr, max_iter, gap_tol, box, bound):
     worst = max_sigma(t, geo, scr)
     if not np.isfinite(worst):
         return BAD_START, np.nan, np.nan, 0, nu
-    s = -worst - np.min(fmin)
+    s = -worst - max(np.min(fmin), abs(worst))
     cs = make_cone_scratch()
     tau = 0.0
     for i in range(n):
@@ -266,6 +273,8 @@ def phase1(t, geo, GrT, wr, max_iter, gap_tol, box, bound):
                 return SINGULAR, s, tau, steps, nu
             for k in range(r):
                 nu[k] = work[W_NU][k]
+            if lam2 < -UNTRUSTED:
+                return SINGULAR, s, tau, steps, nu
             if lam2 <= CENTRED:
                 centred = True
                 break

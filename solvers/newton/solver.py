@@ -268,7 +268,8 @@ class _Procedure:
         self.deadline = None if time_limit is None else start + time_limit
         self.eps = SETTINGS_EPS[settings]
         g = grasp
-        self.geo, self.GrT, self.wr, self.T, _, _ = kernels.prepare(g.record, g.models)
+        self.geo, self.GrT, self.wr, self.T, _, _, self.D = kernels.solver_problem(g.record,
+                                                                                   g.models)
         self.free = kernels.kernel_coordinates(self.GrT)
 
     def expired(self) -> bool:
@@ -280,12 +281,19 @@ class _Procedure:
         return None if self.deadline is None else max(0.0, self.deadline - time.perf_counter())
 
     def result(self, status: str, **fields) -> Result:
+        """The solve's Result; ``forces``, if given, in the solvers' coordinates t̃ (rescaled
+        to t here, :func:`kernels.torsion_coordinates`)."""
         info = fields.pop("info")
+        if fields.get("forces") is not None:
+            kernels.rescale(fields["forces"], self.D, False)
         return Result(self.solver.id, self.grasp.name, status,
                       solve_time_s=time.perf_counter() - self.start, info=info, **fields)
 
     def run(self, t: np.ndarray, kappa: float, steps: int, warm_start) -> Result:
+        """The procedure from the fast path's V_κ̄ minimizer t (m,) [N, N·m], whose array
+        it takes over."""
         s = self.solver
+        kernels.rescale(t, self.D, True)
         info = {"warm_start": warm_start is not None}
         for reduction in range(s.max_reductions + 1):
             info |= {"kappa": kappa, "reductions": reduction}
@@ -432,13 +440,14 @@ class BarrierNewtonPhase1(BarrierNewton):
         eps = SETTINGS_EPS[settings]
         warm = _warm(grasp, warm_start)
         g = grasp
-        geo, GrT, wr, T, residual, u = kernels.prepare(g.record, g.models)
+        geo, GrT, wr, T, residual, u, D = kernels.solver_problem(g.record, g.models)
         if residual > equilibrium.RANGE_TOL:
             return self._outside_range(grasp, start, warm_start)
         info = {"warm_start": warm_start is not None}
         t = None
         if warm.size:
             t = warm.copy()
+            kernels.rescale(t, D, True)
             kernels.project(t, GrT, wr, np.empty(GrT.shape[1]))
             if not kernels.max_sigma(t, geo, kernels.make_scratch()) < 0.0:
                 t = None
@@ -476,6 +485,7 @@ class BarrierNewtonPhase1(BarrierNewton):
             return Result(self.id, g.name, "failed", iterations=steps,
                           solve_time_s=time.perf_counter() - start,
                           info=info | {"reason": FAILURES.get(status, "left the interior")})
+        kernels.rescale(t, D, False)
         return Result(self.id, g.name, "optimal", forces=t, objective=V, iterations=steps,
                       solve_time_s=time.perf_counter() - start, info=info)
 
