@@ -59,7 +59,9 @@ class CheckReport:
     barrier_cost : V_0(t) (+∞ outside the interior).
     min_margin : −max σ_ij [N].
     tol : the tolerance of the verdict.
-    passed : residual ≤ tol·(1 + ‖D w‖) and max σ ≤ tol·max fmax.
+    passed : residual ≤ tol·(1 + ‖D w‖) and every σ_ij ≤ tol·fmax_i (each contact's rows
+        against its own force scale: one contact of large fmax must not excuse another's
+        pull or slip).
     certificate_bound : the certificate's bound (> 0 proves infeasibility) or None.
     certificate_verified : whether a given certificate proves infeasibility, or None.
     """
@@ -105,7 +107,8 @@ def check(
     worst = float(np.nanmax(S))
     V0 = barrier_cost(grasp, t, 0.0)[0] if worst < 0 else float("inf")
     w_norm = float(np.linalg.norm(scale * grasp.external_wrench))
-    passed = residual <= tol * (1.0 + w_norm) and worst <= tol * float(np.max(grasp.fmax))
+    beyond = float(np.nanmax(S - tol * grasp.fmax[:, None]))
+    passed = residual <= tol * (1.0 + w_norm) and beyond <= 0.0
     return CheckReport(residual, S, float(V0), -worst, tol, bool(passed), bound, verified)
 
 

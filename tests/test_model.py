@@ -18,7 +18,13 @@ from gfobench.problems.conic import certificate_from_duals
 from gfobench.problems.contacts import CONSTRAINTS, friction_alpha
 from gfobench.problems.cost import contact_cost_at, hard_cost_at, phi, soft_cost_at
 from gfobench.problems.evaluate import barrier_cost
-from gfobench.problems.grasp import RECORD_FIELDS, Grasp, record_length, split_records
+from gfobench.problems.grasp import (
+    RECORD_FIELDS,
+    Contact,
+    Grasp,
+    record_length,
+    split_records,
+)
 
 # -- σ: gradients and Hessians against central differences ------------------------------
 
@@ -280,6 +286,26 @@ def test_certificate_of_the_overloaded_two_disk_hands():
 
 
 # -- the two-disk optimum (erratum 8 of docs/errata.md) -----------------------------------
+
+
+@pytest.mark.parametrize("tangential, passes", [(0.004, False), (0.001, True)])
+def test_the_checker_judges_each_contacts_rows_against_its_own_fmax(tangential, passes):
+    """Two 10 mN jaws carry a load through friction beside a frictionless contact of
+    fmax = 10⁶ N: jaws pushing 5 mN with `tangential` N each along z. At 4 mN they slip by
+    α‖p‖ − n·p = 7.2e-4 N, far beyond tol · 10 mN, though within tol · max fmax = 0.1 N."""
+    jaws = [Contact((x, 0.0, 0.0), (-np.sign(x), 0.0, 0.0), "hard", 0.5, 1e-3, 1e-2,
+                    (1.0, 1.0, 1.0)) for x in (-0.02, 0.02)]
+    top = Contact((0.0, 0.0, 0.02), (0.0, 0.0, -1.0), "frictionless", None, 1e-9, 1e6,
+                  (1.0, 1.0))
+    grasp = Grasp.from_contacts("jaws", [*jaws, top],
+                                external_wrench=(0, 0, 1e-3 - 2 * tangential, 0, 0, 0))
+    t = np.array([5e-3, 0.0, tangential, -5e-3, 0.0, tangential, 1e-3])
+    report = check(grasp, t)
+    assert report.equilibrium_residual < 1e-15
+    assert report.passed is passes
+    if not passes:
+        assert report.min_margin == pytest.approx(
+            5e-3 - friction_alpha(0.5) * np.hypot(5e-3, tangential))
 
 
 def test_twodisk_rest_optimum_is_the_pure_squeeze():
