@@ -7,7 +7,9 @@ validated by :func:`gfobench.problems.io.load` before anything runs; its instanc
 called by the file's ``name`` field, which must be unique among the files and differ from
 every built-in, family-member and load-ratio name. Workers rebuild a user instance from
 the document the plan hands them (:attr:`UserInstance.document`, SI units), never by name,
-and check its content hash against the plan's.
+and check its content hash against the plan's. A stored run's user instances are read back
+from the files its ``run.json`` names (:func:`run_instances`), held to the hashes it
+recorded.
 """
 
 from __future__ import annotations
@@ -139,6 +141,28 @@ def resolve(specs: Sequence[str], dataset: str | None
         else:
             names.append(spec)
     return names, given, in_dataset, faults + file_faults
+
+
+def run_instances(user_files: list[dict] | None) -> tuple[dict[str, Grasp], list[str]]:
+    """The user instances of a stored run, read back from the files its ``run.json``
+    records (``user_files``: :meth:`UserInstance.stamp` each; paths as the run was given
+    them): name → grasp, and the faults, one line per file that is gone, no longer valid
+    or changed since the run (its instance's name or content hash differs)."""
+    entries = user_files or []
+    loaded, faults = load_files([entry["file"] for entry in entries])
+    by_file = {user.file: user for user in loaded}
+    grasps = {}
+    for entry in entries:
+        user = by_file.get(entry["file"])
+        if user is None:  # its faults are listed
+            continue
+        if user.stamp() != entry:
+            faults.append(f"{entry['file']}: changed since the run (instance "
+                          f"{entry['name']!r} {entry['instance_hash']} → {user.name!r} "
+                          f"{user.grasp.content_hash}); restore it")
+        else:
+            grasps[user.name] = user.grasp
+    return grasps, faults
 
 
 def resume_faults(old: list[dict] | None, new: list[dict]) -> list[str]:

@@ -122,13 +122,16 @@ def _extra_outcomes(message, reasons: list[str]) -> set[str]:
 
 
 def fragility(results: pd.DataFrame, count: int = VARIANTS, seed: int = 0,
-              progress: Callable[[int, int], None] | None = None) -> pd.DataFrame:
+              progress: Callable[[int, int], None] | None = None,
+              users: dict[str, Grasp] | None = None) -> pd.DataFrame:
     """The fragility table (:data:`COLUMNS`) of every verdict of ``results``.
 
-    Each verdict's instance is rebuilt by name, relabeled ``count`` times (the seed of a
-    verdict's variants is ``seed`` plus its position), solved by its solver at its settings
-    and time limit (each solver warmed up first, untimed), and judged by the checker;
-    ``progress(done, total)`` is called after each verdict.
+    Each verdict's instance — a user instance from ``users`` (name → grasp, e.g.
+    :func:`gfobench.benchmarks.datasets.run_instances`), any other rebuilt by name — is
+    relabeled ``count`` times (the seed of a verdict's variants is ``seed`` plus its
+    position), solved by its solver at its settings and time limit (each solver warmed up
+    first, untimed), and judged by the checker; ``progress(done, total)`` is called after
+    each verdict.
     """
     from gfobench.problems.instances import build
     from gfobench.solvers import get
@@ -136,7 +139,7 @@ def fragility(results: pd.DataFrame, count: int = VARIANTS, seed: int = 0,
     from .worker import solve_row, warm_up
 
     rows = verdicts(results).drop_duplicates(regression.KEY).sort_values(regression.KEY)
-    grasps: dict[str, Grasp] = {}
+    grasps: dict[str, Grasp] = dict(users or {})
     warmed: set[tuple[str, str]] = set()
     out = []
     for index, row in enumerate(rows.to_dict("records")):
@@ -144,7 +147,9 @@ def fragility(results: pd.DataFrame, count: int = VARIANTS, seed: int = 0,
         if (row["solver"], row["settings"]) not in warmed:  # JIT and imports, untimed
             warm_up(get(row["solver"]), row["settings"])
             warmed.add((row["solver"], row["settings"]))
-        grasp = grasps.setdefault(name, build(name))
+        if name not in grasps:
+            grasps[name] = build(name)
+        grasp = grasps[name]
         base = regression.outcome(row["status"], row["check_passed"],
                                   row["certificate_verified"], row["label"])
         outcomes, objectives, moved = {base}, [row["objective"]], False
@@ -176,16 +181,21 @@ def fragility(results: pd.DataFrame, count: int = VARIANTS, seed: int = 0,
     return pd.DataFrame(out, columns=COLUMNS)
 
 
-def read(path) -> pd.DataFrame | None:
-    """A ``fragility.csv`` (None when the file does not exist)."""
+def read(path) -> pd.DataFrame:
+    """A ``fragility.csv``; ValueError (one line naming the file) when it is missing,
+    unreadable or lacks a column of :data:`COLUMNS`."""
     from pathlib import Path
 
     path = Path(path)
-    if not path.exists():
-        return None
-    df = pd.read_csv(path, dtype={"instance": str, "solver": str, "settings": str,
-                                  "outcomes": str, "reason": str},
-                     keep_default_na=False, na_values=[""])
+    if not path.is_file():
+        raise ValueError(f"{path}: missing; a baseline holds the fragility.csv that "
+                         "`gfobench baseline RUN -o DIR` writes")
+    try:
+        df = pd.read_csv(path, dtype={"instance": str, "solver": str, "settings": str,
+                                      "outcomes": str, "reason": str},
+                         keep_default_na=False, na_values=[""])
+    except (OSError, ValueError) as error:
+        raise ValueError(f"{path}: unreadable ({error})") from None
     missing = [c for c in COLUMNS if c not in df]
     if missing:
         raise ValueError(f"{path}: missing columns {', '.join(missing)}")

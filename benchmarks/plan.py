@@ -29,6 +29,8 @@ TRACKING_INSTANCE = "twodisk-rest"
 #: the ground-truth solver and its settings (docs/model.md, "Ground truth")
 TRUTH_SOLVER = "margin:clarabel"
 TRUTH_SETTINGS = "default"
+#: the ``family`` column of a built-in or published instance (and its load-ratio members)
+BUILTIN_FAMILY = "builtin"
 
 
 class PlanError(ValueError):
@@ -202,7 +204,7 @@ def instance_meta(name: str, grasp: Grasp, user: bool = False) -> dict:
     return {
         "instance": name, "instance_hash": grasp.content_hash,
         "family": (families.parse_member_name(base)[0] if families.is_member_name(base)
-                   else "builtin"),
+                   else BUILTIN_FAMILY),
         "base": base, "n_contacts": grasp.n_contacts,
         "models": ";".join(sorted(grasp.model_names)),
         "ratio": member.ratio if member else None,
@@ -227,8 +229,15 @@ def _build(names: Sequence[str], faults: list[str],
     return grasps
 
 
-def _option_faults(request: Request) -> list[str]:
+def run_families() -> list[str]:
+    """The families ``--family`` keeps (the ``family`` column's values): ``builtin``,
+    ``user``, then the random families."""
     from gfobench.problems.families import family_names
+
+    return [BUILTIN_FAMILY, USER_FAMILY, *family_names()]
+
+
+def _option_faults(request: Request) -> list[str]:
     from gfobench.solvers import SETTINGS
 
     faults = [f"--settings: {s!r}: must be one of {', '.join(SETTINGS)}"
@@ -237,7 +246,7 @@ def _option_faults(request: Request) -> list[str]:
         faults.append(f"--repeats: must be ≥ 1 (got {request.repeats})")
     if request.time_limit is not None and not request.time_limit > 0:
         faults.append(f"--time-limit: must be > 0 s (got {request.time_limit})")
-    families = {"builtin", USER_FAMILY, *family_names()}
+    families = run_families()
     if request.family is not None and request.family not in families:
         faults.append(f"--family: {request.family!r}: must be one of "
                       f"{', '.join(sorted(families))}")

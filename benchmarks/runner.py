@@ -331,13 +331,17 @@ def compile_groups(targets: Sequence[tuple[str, str]], cpus: int) -> list[list]:
     return [[target] for target in targets[:count - 1]] + [list(targets[count - 1:])]
 
 
-def compile_ahead(units: Sequence[Unit], executor: Executor) -> list[str]:
+def compile_ahead(units: Sequence[Unit], executor: Executor,
+                  on_start: Callable[[], None] | None = None) -> list[str]:
     """Compile the kernels of ``units`` (:func:`gfobench.benchmarks.worker.compile_targets`)
     before any worker starts (:func:`compile_in_processes`); the solver ids (and
-    ``tracking``) warmed up, none when no unit needs compiled kernels. Under Dask nothing
-    here: each Dask worker compiles for its own machine in :func:`run_batch`."""
+    ``tracking``) warmed up, none when no unit needs compiled kernels. ``on_start`` is
+    called first when there is something to compile. Under Dask nothing here: each Dask
+    worker compiles for its own machine in :func:`run_batch`."""
     targets = [] if executor.kind == "dask" else compile_targets(units)
     if targets:
+        if on_start is not None:
+            on_start()
         compile_in_processes(targets)
     return [spec for spec, _ in targets]
 
@@ -350,7 +354,8 @@ def compile_in_processes(targets: Sequence[tuple[str, str]]) -> None:
     rename), so the processes share one cache.
 
     Raises RuntimeError (the last line of stderr of the first process that failed) when a
-    process fails."""
+    process fails. The processes end with this one: killed on a failure or Ctrl-C, and by
+    the kernel when this process is terminated (``kill``; :func:`worker.compile_main`)."""
     command = [sys.executable, "-c", "from gfobench.benchmarks.worker import compile_main; "
                "compile_main()"]
     started: list[tuple[subprocess.Popen, IO[str]]] = []
@@ -359,7 +364,7 @@ def compile_in_processes(targets: Sequence[tuple[str, str]]) -> None:
             for group in compile_groups(targets, os.cpu_count() or 1):
                 stderr = stack.enter_context(tempfile.TemporaryFile("w+"))
                 started.append((subprocess.Popen(
-                    [*command, json.dumps(group)], env=worker_env(),
+                    [*command, json.dumps(group), str(os.getpid())], env=worker_env(),
                     stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=stderr,
                     text=True), stderr))
             for process, stderr in started:

@@ -102,19 +102,29 @@ def _has_failures(record: dict) -> bool:
         row["status"] in ("failed", "timeout") for row in record["rows"])
 
 
-def _execute(pending, executor, journal, run_dir: Path, total: int,
-             finished: list[dict]) -> None:
-    """Run the pending units, journaling each record, under a progress bar."""
+#: what a run shows while it compiles its kernels ahead
+COMPILING = ("compiling the run's kernels (numba: minutes on a source's first run, then "
+             "loaded from its cache)")
+
+
+def _compile_ahead(pending, executor) -> None:
+    """Compile the kernels of the pending units ahead (:func:`runner.compile_ahead`) under
+    a spinner on stderr; where stderr is not a terminal (a CI log, ``2>file``), which
+    shows no spinner, :data:`COMPILING` is one plain line instead."""
     from rich.console import Console
 
     from . import runner
 
-    console = Console(stderr=True)
-    with console.status("compiling the run's kernels (numba: minutes on a source's first "
-                        "run, then loaded from its cache)"):
+    console = Console(stderr=True, markup=False, emoji=False)  # error texts hold brackets
+
+    def announce() -> None:
+        if not console.is_terminal:
+            typer.echo(COMPILING, err=True)
+
+    with console.status(COMPILING):
         started = time.monotonic()
         try:
-            warmed = runner.compile_ahead(pending, executor)
+            warmed = runner.compile_ahead(pending, executor, announce)
         except Exception as error:  # the workers' own warm-ups still run and report it
             console.print(f"compiling ahead failed ({type(error).__name__}: {error}); "
                           "each worker compiles in its warm-up")
@@ -122,6 +132,14 @@ def _execute(pending, executor, journal, run_dir: Path, total: int,
             if warmed:
                 console.print(f"kernels of {', '.join(warmed)} ready in "
                               f"{time.monotonic() - started:.1f} s")
+
+
+def _execute(pending, executor, journal, run_dir: Path, total: int,
+             finished: list[dict]) -> None:
+    """Run the pending units, journaling each record, under a progress bar."""
+    from . import runner
+
+    _compile_ahead(pending, executor)
     lock, failures = threading.Lock(), [sum(map(_has_failures, finished))]
     with _progress() as progress:
         task = progress.add_task("units", total=total, completed=len(finished),

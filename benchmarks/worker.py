@@ -140,10 +140,13 @@ def compile_kernels(targets: Sequence[tuple[str, str]]) -> None:
 
 def compile_main() -> None:
     """Entry point of the runner's compile process: ``argv`` = the JSON list of
-    :func:`compile_targets`."""
+    :func:`compile_targets`, parent pid. It ends with its parent, however that ends
+    (``kill``, SIGTERM, SIGKILL), as a worker does."""
     import json
 
-    compile_kernels(json.loads(sys.argv[1]))
+    targets, parent_pid = json.loads(sys.argv[1]), int(sys.argv[2])
+    _die_with_parent(parent_pid)
+    compile_kernels(targets)
 
 
 def _run_solve(unit: Unit, conn: Connection, state: _WorkerState) -> None:

@@ -434,6 +434,19 @@ def test_instances_family_lists_example_members():
     _one_line_refusal(["instances", "--family", "torus"], "torus: unknown family")
 
 
+def test_instances_family_takes_every_family_run_family_takes():
+    from gfobench.benchmarks.plan import run_families
+
+    for family in run_families():
+        result = runner.invoke(app, ["instances", "--family", family])
+        assert result.exit_code == 0, (family, result.output)
+        assert result.stdout.startswith(f"Family {family}: ")
+    builtin = runner.invoke(app, ["instances", "--family", "builtin"]).stdout
+    listed = {line.split()[0] for line in builtin.splitlines()[3:]}
+    assert listed == {*instances.builtin_names(), *instances.published_names()}
+    assert len(runner.invoke(app, ["instances", "--family", "user"]).stdout.splitlines()) == 1
+
+
 @pytest.mark.parametrize("name", instances.builtin_names() + ["cylinder-n8-s2"])
 def test_export_writes_any_instance_and_it_reloads_equal(name, tmp_path):
     path = tmp_path / f"{name}.json"

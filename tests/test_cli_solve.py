@@ -267,3 +267,55 @@ def test_grasps_at_the_corners_of_the_ranges_are_solved_without_overflow(corner,
     assert record["status"] in ("optimal", "infeasible", "failed")
     if record["status"] == "optimal":
         assert record["equilibrium_residual"] is not None and record["checker_passed"]
+
+
+# -- names and help texts are printed as they are, never read as rich markup ------------
+
+def test_names_with_brackets_print_as_they_are(tmp_path):
+    """Instance names that look like rich markup and a grid whose specs differ only in
+    their brackets: each table row and title shows them whole."""
+    paths = []
+    for k, name in enumerate(("grip[/b]", "grip[bold]x")):
+        paths.append(tmp_path / f"grip{k}.json")
+        paths[-1].write_text(json.dumps({**io.to_dict(instances.build("fivefinger")),
+                                         "name": name}))
+    result = runner.invoke(app, ["solve", *map(str, paths), "--solver",
+                                 "pyramid-lp:highs[facets=[4,16]]"])
+    assert result.exit_code == 0, result.output
+    rows = [line.split("│")[1:3] for line in result.output.splitlines()
+            if line.startswith("│ pyramid-lp")]
+    assert [[cell.strip() for cell in row] for row in rows] == [
+        [f"pyramid-lp:highs[facets={m}]", name] for m in (4, 16)
+        for name in ("grip[/b]", "grip[bold]x")]
+    assert "grip[/b]: forces (pyramid-lp:highs[facets=16])" in result.output
+    alone = runner.invoke(app, ["solve", str(paths[0]), "--solver",
+                                "pyramid-lp:highs[facets=4]"])
+    assert alone.exit_code == 0, alone.output
+    assert alone.output.split()[0] == "pyramid-lp:highs[facets=4]"  # the table's title
+
+
+@pytest.mark.parametrize(("command", "text"), [
+    ("report", "Folder of the report [default: RUN/report]."),
+    ("run", "ID[name=value,name=[v1,v2]]"),
+    ("solve", "(pyramid-lp:highs[facets=16]; grids as in run)"),
+])
+def test_help_texts_show_their_brackets(command, text):
+    result = runner.invoke(app, [command, "--help"], env={"COLUMNS": "400"})
+    assert result.exit_code == 0, result.output
+    assert text in result.output
+
+
+def test_no_help_text_holds_what_rich_would_read_as_markup():
+    """Every help text of every command, as typer hands it to rich, shows every '['."""
+    import typer.main
+    from rich.markup import render
+
+    def texts(command):
+        yield command.help or ""
+        for param in command.params:
+            yield getattr(param, "help", None) or ""
+        for sub in getattr(command, "commands", {}).values():
+            yield from texts(sub)
+
+    for text in texts(typer.main.get_command(app)):
+        assert render(text).plain.count("[") == text.count("["), text

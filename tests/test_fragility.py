@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import shutil
 from pathlib import Path
 
@@ -98,3 +99,86 @@ def test_baseline_refuses_too_few_variants(tmp_path):
     result = invoke("baseline", str(tmp_path), "-o", str(tmp_path / "b"), "--variants", "4")
     assert result.exit_code == 2
     assert "--variants: 4 is below the least 16" in result.output
+
+
+
+# -- a baseline of the users' own grasp files -------------------------------------------
+
+GRID = "pyramid-lp:highs[facets=[4,8]]"
+USER_NAME = "grip[/b]"
+
+
+@pytest.fixture(scope="module")
+def user_run(tmp_path_factory) -> tuple[Path, str]:
+    """A run of a user grasp file (named like rich markup) and a built-in under a grid of
+    pyramid solvers, made from the folder that holds the file (paths relative to it): the
+    folder and what the run printed."""
+    from gfobench.problems import io
+
+    root = tmp_path_factory.mktemp("user")
+    (root / "grips").mkdir()
+    document = {**io.to_dict(build("fivefinger")), "name": USER_NAME}
+    (root / "grips" / "grip.json").write_text(json.dumps(document))
+    with pytest.MonkeyPatch.context() as patch:
+        patch.chdir(root)
+        result = invoke("run", "--suite", "smoke", "--solvers", GRID, "--instances",
+                        "grips/grip.json,fivefinger-lr0.5", "--out", "run")
+    assert result.exit_code == 0, result.output
+    return root, result.output
+
+
+def test_the_run_summary_shows_every_grid_combination_by_its_spec(user_run):
+    _, output = user_run
+    rows = [line.split()[1] for line in output.splitlines() if "pyramid-lp:highs" in line]
+    assert rows == ["pyramid-lp:highs[facets=4]", "pyramid-lp:highs[facets=8]"]
+
+
+def test_a_baseline_of_a_run_with_user_files_reads_them_back(user_run, monkeypatch):
+    root, _ = user_run
+    monkeypatch.chdir(root)
+    made = invoke("baseline", "run", "-o", "baseline")
+    assert made.exit_code == 0, made.output
+    table = pd.read_csv(root / "baseline" / "fragility.csv")
+    assert set(table["instance"]) == {USER_NAME, "fivefinger-lr0.5"}
+    assert set(table["solver"]) == {"pyramid-lp:highs[facets=4]", "pyramid-lp:highs[facets=8]"}
+    ok = invoke("check", "run", "--baseline", "baseline")
+    assert ok.exit_code == 0 and ok.output.startswith("ok:"), ok.output
+
+
+def refused_in_one_line(result, fragment: str) -> None:
+    assert result.exit_code == 2, result.output
+    assert "Traceback" not in result.output
+    lines = result.output.strip().splitlines()
+    assert len(lines) == 1 and fragment in lines[0], result.output
+
+
+def test_a_baseline_refuses_a_user_file_gone_or_changed(user_run, tmp_path, monkeypatch):
+    root, _ = user_run
+    monkeypatch.chdir(tmp_path)  # the run's grips/grip.json is not here
+    refused_in_one_line(invoke("baseline", str(root / "run"), "-o", "gone"),
+                        "grips/grip.json: (file): cannot read")
+    assert not (tmp_path / "gone").exists()
+    (tmp_path / "grips").mkdir()
+    document = json.loads((root / "grips" / "grip.json").read_text())
+    document["contacts"][0]["mu"] = 0.5
+    (tmp_path / "grips" / "grip.json").write_text(json.dumps(document))
+    refused_in_one_line(invoke("baseline", str(root / "run"), "-o", "changed"),
+                        "grips/grip.json: changed since the run")
+    assert not (tmp_path / "changed").exists()
+
+
+def test_a_baseline_folder_that_cannot_be_made_is_one_line(user_run, monkeypatch):
+    root, _ = user_run
+    monkeypatch.chdir(root)
+    refused_in_one_line(invoke("baseline", "run", "-o", "/dev/null/x"),
+                        "/dev/null/x: cannot write the baseline (Not a directory)")
+
+
+def test_check_refuses_a_baseline_without_fragility(user_run, tmp_path):
+    root, _ = user_run
+    baseline = tmp_path / "baseline"
+    baseline.mkdir()
+    for name in ("results.csv", "run.json"):
+        shutil.copy(root / "run" / name, baseline / name)
+    refused_in_one_line(invoke("check", str(root / "run"), "--baseline", str(baseline)),
+                        f"{baseline / 'fragility.csv'}: missing")

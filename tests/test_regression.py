@@ -161,6 +161,7 @@ def steady_run(steady_made, tmp_path):
     baseline.mkdir()
     for name in ("results.csv", "references.csv", "run.json"):
         shutil.copy(run / name, baseline / name)
+    pd.DataFrame(columns=fragility.COLUMNS).to_csv(baseline / "fragility.csv", index=False)
     return run, baseline
 
 

@@ -20,7 +20,7 @@ from pathlib import Path
 import pytest
 from typer.testing import CliRunner
 
-from gfobench.benchmarks import store, suite_run
+from gfobench.benchmarks import fragility, store, suite_run
 from gfobench.benchmarks.cli import app
 from gfobench.benchmarks.plan import solve_key
 
@@ -43,9 +43,11 @@ def steady():
 
 @pytest.fixture(scope="module")
 def made(steady, tmp_path_factory) -> Path:
+    """The run, with an empty fragility table: a baseline too (``check RUN --baseline RUN``)."""
     out = tmp_path_factory.mktemp("made") / "run"
     result = invoke(*RUN, "--out", str(out))
     assert result.exit_code == 0, result.output
+    (out / "fragility.csv").write_text(",".join(fragility.COLUMNS) + "\n")
     return out
 
 

@@ -249,6 +249,70 @@ def test_a_failed_compile_names_its_last_line(monkeypatch, cpus):
         runner.compile_ahead([], runner.Executor("serial"))
 
 
+def _children(pid: int) -> list[int]:
+    """The live (not zombie) processes whose parent is ``pid``, from /proc."""
+    found = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            state, ppid = stat.read_text().rsplit(")", 1)[1].split()[:2]
+        except (OSError, ValueError):
+            continue
+        if int(ppid) == pid and state != "Z":
+            found.append(int(stat.parent.name))
+    return found
+
+
+def _alive(pid: int) -> bool:
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+def test_compile_processes_end_when_their_parent_is_terminated(fakes):
+    """``kill`` (SIGTERM) of a process compiling ahead ends its compile processes too; the
+    stand-in target is the steady fake solver, whose warm-up sleeps."""
+    parent = subprocess.Popen(
+        [sys.executable, "-c", "from gfobench.benchmarks import runner; "
+         f"runner.compile_in_processes([({STEADY!r}, 'default')])"],
+        env={**os.environ, "GFOBENCH_TEST_SLEEP": "600"})
+    deadline = time.monotonic() + 60
+    children: list[int] = []
+    while not children and time.monotonic() < deadline and parent.poll() is None:
+        time.sleep(0.1)
+        children = _children(parent.pid)
+    try:
+        assert children, "no compile process started"
+        time.sleep(2.0)  # the child is past its start-up (its imports) and asleep
+        parent.terminate()
+        parent.wait(timeout=30)
+        deadline = time.monotonic() + 30
+        while any(map(_alive, children)) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert not any(map(_alive, children)), "a compile process outlived its parent"
+    finally:
+        for pid in filter(_alive, children):
+            os.kill(pid, signal.SIGKILL)
+
+
+def test_compiling_ahead_says_so_in_one_plain_line_when_stderr_is_no_terminal(
+        monkeypatch, capsys):
+    from gfobench.benchmarks import suite_run
+
+    for name in ("FORCE_COLOR", "TTY_COMPATIBLE"):
+        monkeypatch.delenv(name, raising=False)
+    compiled = []
+    monkeypatch.setattr(runner, "compile_in_processes", compiled.append)
+    suite_run._compile_ahead([], runner.Executor("serial"))  # nothing to compile
+    assert capsys.readouterr().err == ""
+    monkeypatch.setattr(runner, "compile_targets", lambda units: [("barrier:newton", "low")])
+    suite_run._compile_ahead([], runner.Executor("serial"))
+    assert compiled == [[("barrier:newton", "low")]]
+    lines = capsys.readouterr().err.splitlines()
+    assert lines[0] == suite_run.COMPILING
+    assert lines[1].startswith("kernels of barrier:newton ready in")
+
+
 def test_fake_solvers_know_the_warm_up_instances(fakes):
     import fake_solvers
 

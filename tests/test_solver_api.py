@@ -23,7 +23,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 from typer.testing import CliRunner
 
-from gfobench.benchmarks import solver_docs, store
+from gfobench.benchmarks import fragility, solver_docs, store
 from gfobench.benchmarks.cli import app
 from gfobench.benchmarks.rows import ResultRow
 from gfobench.problems import instances
@@ -144,6 +144,18 @@ def test_solvers_options_prints_the_declared_options():
                               "help": rows["facets"]["help"]}
     assert rows["polish"]["backend"] is True and rows["polish"]["default"] is True
     assert cli("solvers", "--options", "margin:gurobi").exit_code == 2
+
+
+@pytest.mark.parametrize("spec", ["pyramid-lp:highs[facets=4]", " pyramid-lp:highs ",
+                                  "pyramid-lp:highs[facets=[4,8]]"])
+def test_solvers_options_of_a_spec_are_those_of_its_id(spec):
+    expected = json.loads(cli("solvers", "--options", "pyramid-lp:highs", "--json").output)
+    result = cli("solvers", "--options", spec, "--json")
+    assert result.exit_code == 0, result.output
+    assert json.loads(result.output) == expected
+    table = cli("solvers", "--options", spec)
+    assert table.exit_code == 0, table.output
+    assert table.output.split()[0] == "pyramid-lp:highs"  # the table's title
 
 
 # -- facts and registration ------------------------------------------------------------
@@ -315,6 +327,7 @@ def test_a_plugin_solver_runs_through_solve_run_report_and_check(plugin_run, tmp
     baseline.mkdir()
     for name in ("results.csv", "run.json"):
         shutil.copy(out / name, baseline / name)
+    (baseline / "fragility.csv").write_text(",".join(fragility.COLUMNS) + "\n")
     check = subprocess.run([str(GFOBENCH), "check", str(out), "--baseline", str(baseline)],
                            env=env, capture_output=True, text=True, timeout=300)
     assert check.returncode == 0 and check.stdout.startswith("ok:"), check.stdout

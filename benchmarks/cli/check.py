@@ -41,7 +41,8 @@ def check(
     reference, a certificate no longer verifies, or a verdict is missing. Improvements
     and the moves of fragile verdicts between their observed outcomes are listed and do
     not fail (unless --strict); instances whose content hash differs are listed apart.
-    Exit 0 otherwise, 2 when a folder cannot be read.
+    Exit 0 otherwise, 2 when a folder or file cannot be read (a baseline without
+    fragility.csv too: make one with `gfobench baseline`).
     """
     from .. import fragility, metrics, regression, store
 
@@ -77,7 +78,7 @@ def check(
         for line in regression.table_lines(listed):
             typer.echo("  " + line)
     total = len(sides[1])
-    fragile_count = 0 if fragile is None else int(fragile["fragile"].sum())
+    fragile_count = int(fragile["fragile"].sum())
     if len(failing):
         count = len(failing.drop_duplicates(regression.KEY))
         typer.echo(f"FAIL: {count} verdicts regressed against {baseline}"
@@ -85,6 +86,38 @@ def check(
         raise typer.Exit(1)
     typer.echo(f"ok: {run_dir} holds every verdict of {baseline} ({total} verdicts, "
                f"{fragile_count} fragile; {summary})")
+
+
+def _user_grasps(run) -> dict:
+    """The run's user instances, read back from their files (name → grasp,
+    :func:`gfobench.benchmarks.datasets.run_instances`); refuses a file that is gone or
+    changed, and a user instance of the results that ``run.json`` records no file of."""
+    from ..datasets import USER_FAMILY, run_instances
+
+    recorded = run.meta.get("user_files") or []
+    users, faults = run_instances(recorded)
+    names = set(run.results.loc[run.results["family"] == USER_FAMILY, "instance"])
+    faults += [f"{run.path / 'run.json'}: user_files: no file of user instance {name!r}"
+               for name in sorted(names - {entry["name"] for entry in recorded})]
+    if faults:
+        refuse(faults)
+    return users
+
+
+def _write_fault(out: Path, error: OSError) -> str:
+    """The one line of a baseline folder that cannot be written (as ``report``'s)."""
+    return f"{out}: cannot write the baseline ({error.strerror or error})"
+
+
+def _write_baseline(run_dir: Path, out: Path, table) -> None:
+    """Copy the run's results, references and run.json into ``out`` and write the
+    fragility ``table`` there (OSError when ``out`` cannot be written)."""
+    import shutil
+
+    for name in ("results.csv", "references.csv", "run.json"):
+        if (run_dir / name).exists():
+            shutil.copy(run_dir / name, out / name)
+    table.to_csv(out / "fragility.csv", index=False)
 
 
 def baseline(
@@ -103,8 +136,6 @@ def baseline(
     "almost"/"inaccurate" one, or that used more than a third of its time limit is
     fragile, and `check` lets it move between the outcomes observed.
     """
-    import shutil
-
     from .. import fragility, store
 
     if variants < fragility.VARIANTS:
@@ -115,17 +146,21 @@ def baseline(
         refuse([str(error)])
     if out.resolve() == Path(run_dir).resolve():
         refuse([f"--out: {out} is the run folder itself"])
-    out.mkdir(parents=True, exist_ok=True)
+    users = _user_grasps(run_data)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        refuse([_write_fault(out, error)])
 
     def progress(done: int, total: int) -> None:
         if done == total or done % 25 == 0:
             typer.echo(f"fragility: {done} of {total} verdicts", err=True)
 
-    table = fragility.fragility(run_data.results, variants, seed, progress)
-    for name in ("results.csv", "references.csv", "run.json"):
-        if (Path(run_dir) / name).exists():
-            shutil.copy(Path(run_dir) / name, out / name)
-    table.to_csv(out / "fragility.csv", index=False)
+    table = fragility.fragility(run_data.results, variants, seed, progress, users)
+    try:
+        _write_baseline(Path(run_dir), out, table)
+    except OSError as error:
+        refuse([_write_fault(out, error)])
     fragile = table[table["fragile"]]
     typer.echo(f"baseline {out}: {len(table)} verdicts, {len(fragile)} fragile "
                f"({variants} relabelings each)")

@@ -1,5 +1,5 @@
-"""What every command module of the command line shares: help text, refusals and quiet
-library calls."""
+"""What every command module of the command line shares: help text, refusals, the rich
+console and quiet library calls."""
 
 from __future__ import annotations
 
@@ -10,14 +10,38 @@ import os
 import sys
 import warnings
 from collections.abc import Iterator
-from typing import NoReturn
+from typing import TYPE_CHECKING, NoReturn
 
 import typer
 
+if TYPE_CHECKING:
+    from rich.console import Console
+
+
+def literal(text: str) -> str:
+    """``text`` shown as it is in typer's help, which reads rich markup: every ``[...]``
+    that rich would take for a style tag escaped (``[default: RUN/report]``, ``ID[a=1]``)."""
+    from rich.markup import escape
+
+    return escape(text)
+
 
 def help_text(doc: str) -> str:
-    """A docstring as help text: paragraphs kept, line breaks inside them removed."""
-    return "\n\n".join(" ".join(p.split()) for p in inspect.cleandoc(doc).split("\n\n"))
+    """A docstring as help text: paragraphs kept, line breaks inside them removed, shown
+    literally (:func:`literal`)."""
+    return literal("\n\n".join(" ".join(p.split())
+                                for p in inspect.cleandoc(doc).split("\n\n")))
+
+
+def plain_console(pipe_width: int | None = None) -> Console:
+    """A rich console on stdout that prints strings as they are, without markup or emoji
+    codes (instance and solver names hold brackets and colons: ``grip[/b]``,
+    ``pyramid-lp:highs[facets=4]``); ``pipe_width`` columns wide when stdout is not a
+    terminal (None: rich's own width)."""
+    from rich.console import Console
+
+    return Console(markup=False, emoji=False,
+                   width=None if sys.stdout.isatty() else pipe_width)
 
 
 def echo_faults(faults: list[str]) -> None:

@@ -73,11 +73,44 @@ def _summary(name: str, description: str) -> tuple[str, str, str, str]:
     return (name, str(grasp.n_contacts), models, " ".join(description.split()))
 
 
+def _family_members(family: str) -> tuple[str, str, list[str]]:
+    """The description of a family ``run --family`` takes, the heading of its members and
+    the members listed: every built-in and published instance of ``builtin``, none of
+    ``user``, a few examples of a random family; refuses any other family."""
+    from gfobench.benchmarks.plan import BUILTIN_FAMILY, USER_FAMILY, run_families
+    from gfobench.problems import instances as catalogue
+
+    if family == BUILTIN_FAMILY:
+        return ("the built-in instances and those of published figures (a load-ratio "
+                "member, NAME-lr<ratio>, has its base's family)", "Members:",
+                [*catalogue.builtin_names(), *catalogue.published_names()])
+    if family == USER_FAMILY:
+        return ("your grasp files (gfobench run --dataset DIR, or files in --instances); "
+                "none is built in", "", [])
+    if family not in run_families():
+        refuse([f"{family}: unknown family (known: {', '.join(run_families())})"])
+    return (catalogue.families()[family], "Example members:",
+            catalogue.family_members(family, EXAMPLE_MEMBERS))
+
+
+def _print_family(family: str) -> None:
+    """``instances --family F``: F's description and its members' rows."""
+    from gfobench.problems import instances as catalogue
+
+    description, heading, members = _family_members(family)
+    typer.echo(f"Family {family}: {' '.join(description.split())}")
+    if members:
+        typer.echo(heading)
+        rows = [_summary(m, catalogue.describe(m)) for m in members]
+        typer.echo("\n".join(_table([("NAME", "CONTACTS", "MODELS", "DESCRIPTION"), *rows])))
+
+
 def instances(
     ctx: typer.Context,
     family: Annotated[
         str | None,
-        typer.Option("--family", help="List example members of this random family."),
+        typer.Option("--family", help="Describe a family run --family takes and list its "
+                                       "members (a random family's: a few examples)."),
     ] = None,
 ) -> None:
     """List the built-in instances and the random families, or export one as a file.
@@ -86,25 +119,20 @@ def instances(
     models, description), the same for the instances of published figures
     (nosecone-vanderbei, the two-jaw grips), then each random family with its description
     (parameter ranges) and an example member name; a member's name gives its parameters
-    and rebuilds it. With --family F: F's description and a few example members, in the
-    same columns as the built-ins. Write any of them as a file with
+    and rebuilds it. With --family F (any family run --family takes): F's description and
+    its members in the same columns as the built-ins (a random family's: a few examples;
+    builtin: every built-in; user: none). Write any of them as a file with
     `gfobench instances export NAME -o F.json`.
     """
     if ctx.invoked_subcommand is not None:
         return
     from gfobench.problems import instances as catalogue
 
+    if family is not None:
+        _print_family(family)
+        return
     families = catalogue.families()
     header = ("NAME", "CONTACTS", "MODELS", "DESCRIPTION")
-    if family is not None:
-        if family not in families:
-            refuse([f"{family}: unknown family (known: {', '.join(families)})"])
-        members = catalogue.family_members(family, EXAMPLE_MEMBERS)
-        typer.echo(f"Family {family}: {' '.join(families[family].split())}")
-        typer.echo("Example members:")
-        rows = [_summary(m, catalogue.describe(m)) for m in members]
-        typer.echo("\n".join(_table([header, *rows])))
-        return
     typer.echo("Built-in instances:")
     rows = [_summary(n, catalogue.describe(n)) for n in catalogue.builtin_names()]
     typer.echo("\n".join(_table([header, *rows])))

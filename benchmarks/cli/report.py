@@ -15,12 +15,14 @@ from typing import Annotated
 
 import typer
 
+from .common import literal
+
 
 def report(
     run: Annotated[Path, typer.Argument(help="The run folder, e.g. results/runs/<id>.")],
     out: Annotated[
         Path | None,
-        typer.Option("--out", "-o", help="Folder of the report [default: RUN/report]."),
+        typer.Option("--out", "-o", help=literal("Folder of the report [default: RUN/report].")),
     ] = None,
 ) -> None:
     """HTML + CSV report of a stored run; prints the path of index.html."""

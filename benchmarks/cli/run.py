@@ -5,7 +5,6 @@ with its refusals as one line each and exit 2, then a summary per solver
 
 from __future__ import annotations
 
-import sys
 from collections.abc import Callable
 from pathlib import Path
 from typing import Annotated
@@ -13,7 +12,7 @@ from typing import Annotated
 import typer
 
 from ..suite_run import FORCED_JOBS_MAX, REPEATS_MAX, RunRefused, run_suite
-from .common import help_text, refuse
+from .common import help_text, literal, plain_console, refuse
 
 
 def _duration(seconds: float) -> str:
@@ -27,12 +26,11 @@ def _duration(seconds: float) -> str:
 
 def _print_summary(results, forces, references, run_dir: Path) -> None:
     import pandas as pd
-    from rich.console import Console
     from rich.table import Table
 
     from .. import metrics
 
-    console = Console(width=None if sys.stdout.isatty() else 120)
+    console = plain_console(pipe_width=120)
     if results.empty:
         console.print("no solves in this run")
     else:
@@ -69,9 +67,9 @@ def run(
              "objectives, models, dataset; default: dataset with --dataset, else "
              "default.")] = None,
     solvers: Annotated[str | None, typer.Option(
-        help="Comma-separated solver specs: ids, patterns (barrier:*) or ids with options "
-             "and grids, ID[name=value,name=[v1,v2]] (docs/solvers.md); default: every "
-             "installed solver.")] = None,
+        help=literal("Comma-separated solver specs: ids, patterns (barrier:*) or ids with "
+                     "options and grids, ID[name=value,name=[v1,v2]] (docs/solvers.md); "
+                     "default: every installed solver."))] = None,
     instances: Annotated[str | None, typer.Option(
         help="Comma-separated instance names (built-ins, sphere-n16-s3, "
              "sphere-n8-s1-lr0.9) and grasp files, folders or globs (data/*.json); names "

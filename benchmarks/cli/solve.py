@@ -32,7 +32,7 @@ from typing import Annotated
 import typer
 
 from ..rows import ResultRow
-from .common import help_text, quiet, refuse
+from .common import help_text, literal, plain_console, quiet, refuse
 
 #: the keys of one ``solve --json`` line, in order: the instance and solver, the forces,
 #: the measured columns of a run's results row (:class:`ResultRow`, less repeat and warm),
@@ -79,11 +79,13 @@ def solver_rows() -> list[dict]:
     return rows
 
 
-def option_rows(solver_id: str) -> list[dict]:
-    """The options ``solver_id`` takes: name, type, default (null: the backend's own),
-    allowed values, help, and whether it is the backend's own setting."""
-    from gfobench.solvers.registry import REGISTRY, solver_class
+def option_rows(spec: str) -> list[dict]:
+    """The options the id of ``spec`` (an id, or ``ID[name=value,...]``: its id) takes:
+    name, type, default (null: the backend's own), allowed values, help, and whether it
+    is the backend's own setting."""
+    from gfobench.solvers.registry import REGISTRY, base_id, solver_class
 
+    solver_id = base_id(spec)
     cls = solver_class(solver_id)
     backend = REGISTRY[solver_id][2].get("backend", getattr(cls, "backend", None))
     return [{"name": o.name, "type": o.type.__name__, "default": o.default,
@@ -94,13 +96,15 @@ def option_rows(solver_id: str) -> list[dict]:
 def solvers(
     json_output: Annotated[bool, typer.Option("--json", help="Print a JSON array.")] = False,
     options: Annotated[str | None, typer.Option(
-        "--options", metavar="ID", help="List the options of solver ID instead.")] = None,
+        "--options", metavar="ID", help="List the options of solver ID instead (a spec "
+                                        "with options: those of its id).")] = None,
 ) -> None:
     """List every solver id: formulation, backend, backend version, supported contact
     models and whether it is installed; with --options ID, the options ID takes."""
     from rich.table import Table
 
     from gfobench.solvers import UnknownSolver
+    from gfobench.solvers.registry import base_id
 
     if options is not None:
         try:
@@ -112,13 +116,14 @@ def solvers(
             return
         from gfobench.solvers.options import format_value
 
+        solver_id = base_id(options)
         table = Table("option", "type", "default", "allowed", "help", "backend's own",
-                      title=options)
+                      title=solver_id)
         for row in rows:
             table.add_row(row["name"], row["type"],
                           "backend's" if row["default"] is None else format_value(row["default"]),
                           row["allowed"], row["help"], "yes" if row["backend"] else "no")
-        _console().print(table if rows else f"{options} takes no options")
+        _console().print(table if rows else f"{solver_id} takes no options")
         return
     rows = solver_rows()
     if json_output:
@@ -163,14 +168,20 @@ def is_failure(record: dict) -> bool:
 
 
 def _console():
-    """A rich console; wide when the output is not a terminal, so tables are not cut."""
-    from rich.console import Console
-
-    return Console(width=None if sys.stdout.isatty() else PIPE_WIDTH)
+    """The console of the tables (:func:`plain_console`); wide when the output is not a
+    terminal, so tables are not cut."""
+    return plain_console(pipe_width=PIPE_WIDTH)
 
 
 def _number(value, digits: int = 6) -> str:
     return "—" if value is None else f"{value:.{digits}g}"
+
+
+def _name_column(header: str, names: list[str]):
+    """A column of names shown whole (two solver specs may differ only at their end)."""
+    from rich.table import Column
+
+    return Column(header, no_wrap=True, min_width=max(map(len, [header, *names])))
 
 
 def _print_table(records: list[dict]) -> None:
@@ -178,9 +189,11 @@ def _print_table(records: list[dict]) -> None:
 
     console = _console()
     several = len({r["solver"] for r in records}) > 1
-    table = Table(*(["solver"] if several else []), "instance", "status", "objective", "V₀",
-                  "min margin [N]", "residual", "checker", "certificate", "iters", "setup [s]",
-                  "solve [s]", title=None if several else records[0]["solver"])
+    names = [_name_column("solver", [r["solver"] for r in records])] if several else []
+    table = Table(*names, _name_column("instance", [r["instance"] for r in records]),
+                  "status", "objective", "V₀", "min margin [N]", "residual", "checker",
+                  "certificate", "iters", "setup [s]", "solve [s]",
+                  title=None if several else records[0]["solver"])
     for r in records:
         checker = "—" if r["forces"] is None else "pass" if r["check_passed"] else "FAIL"
         certificate = ("—" if not r["certificate_given"] else
@@ -231,8 +244,8 @@ def _solvers(specs: str | None, faults: list[str]) -> list:
 def solve(
     files: Annotated[list[Path], typer.Argument(help="Grasp files (gfobench.grasp/1).")],
     solver: Annotated[str | None, typer.Option(
-        "--solver", help="Comma-separated solver specs: ids, or ids with options "
-                         "(pyramid-lp:highs[facets=16]; grids as in run).")] = None,
+        "--solver", help=literal("Comma-separated solver specs: ids, or ids with options "
+                                 "(pyramid-lp:highs[facets=16]; grids as in run)."))] = None,
     settings: Annotated[
         str, typer.Option("--settings", help="Accuracy settings: low, default or high.")
     ] = "default",
