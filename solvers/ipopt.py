@@ -15,6 +15,15 @@ pushing along its normal with (fmin + fmax)/2, λ the same for frictionless cont
 projected onto Gr t + wr = 0, with s_ij = max(−σ_ij, κ) (κ = κ_rel · min fmin) for the
 barrier and s = −max σ_ij for the margin; ``warm_start`` forces replace the squeeze.
 
+Ipopt's tolerances are absolute, so both are posed in a force unit of the grasp,
+F = √(min fmin · max fmax) (:func:`force_unit`), and a soft contact's torsion m as m/e
+(e = μ_τ/μ, the coordinate in which its friction cone is round, as ``barrier:newton``
+poses it): x = (D⁻¹t/F, s/F) with D (:func:`variable_scale`) e at the torsions and 1
+elsewhere, the constraints divided by F, the barrier's cost multiplied by F²
+(Σ ω/(2 (s/F)²)). Posed in newtons, the two-disk hand at 10⁴ times its force limits
+(V_0 ≈ 5e-8) ended ``Solve_Succeeded`` 6 % above the optimum, and a grasp of 10 nN limits
+was declared infeasible at a margin of +5e-9 N.
+
 σ is written in CasADi symbolics by :func:`sigma_casadi`, which mirrors
 :mod:`gfobench.problems.sigma` formula by formula (CasADi needs its own expression graph;
 the tests compare both numerically). Options: the level's ``tol``, ``acceptable_tol``,
@@ -22,7 +31,8 @@ the tests compare both numerically). Options: the level's ``tol``, ``acceptable_
 default relaxes the bounds s ≥ 0 by 1e-8), ``max_cpu_time``/``max_wall_time`` from the
 time limit, quiet (``print_level`` 0, ``sb``), and Ipopt's own ``max_iter`` and
 ``mu_strategy`` when a caller gives them. One ``nlpsol`` is built per grasp structure,
-accuracy level and time limit and reused for new wrenches (the setup time is building it, when
+accuracy level, time limit and cold or warm start (a warm start begins at ``mu_init`` =
+:data:`WARM_MU`) and reused for new wrenches (the setup time is building it, when
 this solve does, and the start point; the solve time is CasADi's ``t_wall_total``). The
 margin's multipliers give the infeasibility certificate.
 """
@@ -45,6 +55,10 @@ from . import backend_settings, common
 from .backends import IPOPT
 from .base import Result, Solver
 
+#: Ipopt's first barrier parameter from a warm start (its default 0.1 pushes a point near
+#: the optimum back into the interior: nosecone took 27 iterations warm, 19 cold; 15 warm
+#: at 1e-4, and no built-in took more warm than cold)
+WARM_MU = 1e-4
 #: Ipopt return status → outcome (anything else, e.g. Solved_To_Acceptable_Level, fails)
 OUTCOME = {
     "Solve_Succeeded": "solved",
@@ -104,6 +118,20 @@ def squeeze_start(grasp: Grasp) -> np.ndarray:
     return t - eq.Gr.T @ (eq.Gr @ t + eq.wr)
 
 
+def force_unit(grasp: Grasp) -> float:
+    """F = √(min fmin · max fmax) [N]: the unit in which the NLPs are posed."""
+    return float(np.sqrt(np.min(grasp.fmin) * np.max(grasp.fmax)))
+
+
+def variable_scale(grasp: Grasp) -> np.ndarray:
+    """t = F D x (len(t),): F the force unit, D e = μ_τ/μ [m] at each soft contact's
+    torsion and 1 elsewhere."""
+    scale = np.full(grasp.size, force_unit(grasp))
+    soft = np.flatnonzero(grasp.models == SOFT)
+    scale[grasp.offsets[soft] + 3] *= grasp.torsion[soft] / grasp.mu[soft]
+    return scale
+
+
 @dataclass
 class IpoptModel:
     """One CasADi ``nlpsol`` for one grasp structure, accuracy level and time limit.
@@ -112,6 +140,8 @@ class IpoptModel:
     ----------
     solver : the nlpsol; index : (K, 2) the (i, j) of each σ row.
     lbx, ubx, lbg, ubg : bounds; rank : number of equality rows (they come first in g).
+    unit : the force unit F [N] of :func:`force_unit` (s/F is the slacks' variable, p =
+        wr/F);  scale : (len(t),) F D of :func:`variable_scale` (t = F D x).
     """
 
     solver: ca.Function
@@ -121,6 +151,8 @@ class IpoptModel:
     lbg: np.ndarray
     ubg: np.ndarray
     rank: int
+    unit: float
+    scale: np.ndarray
 
 
 class _IpoptSolver(Solver):
@@ -140,7 +172,8 @@ class _IpoptSolver(Solver):
         return f"casadi {ca.__version__}"
 
     def _cost(self, grasp: Grasp, s: ca.SX, index: np.ndarray) -> ca.SX:
-        """The objective in the slacks s; ``index`` (K, 2) is the (i, j) of each σ row."""
+        """The objective in the slacks s (in the unit F: s/F); ``index`` (K, 2) is the
+        (i, j) of each σ row."""
         raise NotImplementedError
 
     def _n_slacks(self, n_sigma: int) -> int:
@@ -155,18 +188,20 @@ class _IpoptSolver(Solver):
         """The slacks' start from the start's σ values (K,)."""
         raise NotImplementedError
 
-    def _build(self, grasp: Grasp, settings: str, time_limit: float | None) -> IpoptModel:
+    def _build(self, grasp: Grasp, settings: str, time_limit: float | None,
+               warm: bool) -> IpoptModel:
         eq = grasp.equilibrium
         m = grasp.size
+        unit, scale = force_unit(grasp), variable_scale(grasp)
         t = ca.SX.sym("t", m)
-        sigma, index = sigma_casadi(grasp, t)
+        sigma, index = sigma_casadi(grasp, ca.DM(scale) * t)
         k = self._n_slacks(index.shape[0])
         s = ca.SX.sym("s", k)
         p = ca.SX.sym("p", eq.rank)
-        g = ca.vertcat(ca.mtimes(ca.DM(eq.Gr), t) + p, sigma + s)
+        g = ca.vertcat(ca.mtimes(ca.DM(eq.Gr * (scale / unit)), t) + p, sigma / unit + s)
         options = backend_settings.tolerances("ipopt", settings)
         options |= backend_settings.time_limit_options("ipopt", time_limit)
-        options |= {"print_level": 0, "sb": "yes"} | self.native_options()
+        options |= {"print_level": 0, "sb": "yes"} | self._start_options(warm)
         solver = ca.nlpsol(
             "gfo", "ipopt",
             {"x": ca.vertcat(t, s), "p": p, "f": self._cost(grasp, s, index), "g": g},
@@ -177,27 +212,29 @@ class _IpoptSolver(Solver):
         return IpoptModel(
             solver, index, lbx, np.full(m + k, np.inf),
             np.r_[np.zeros(eq.rank), np.full(n_sigma, -np.inf)], np.zeros(eq.rank + n_sigma),
-            eq.rank,
+            eq.rank, unit, scale,
         )
 
     def _solve(self, grasp, settings, warm_start, time_limit) -> Result:
         if not grasp.equilibrium.in_range:
             return common.outside_range(self.id, grasp)
         start = time.perf_counter()
-        key = (common.structure_key(grasp), settings, time_limit)
+        warm = warm_start is not None
+        key = (common.structure_key(grasp), settings, time_limit, warm)
         model = self._models.get(key)
         built = model is None
         if built:
-            model = self._models.put(key, self._build(grasp, settings, time_limit))
+            model = self._models.put(key, self._build(grasp, settings, time_limit, warm))
         t0 = squeeze_start(grasp) if warm_start is None else np.asarray(warm_start, float)
         sigma0 = constraint_values(grasp, t0)[model.index[:, 0], model.index[:, 1]]
-        x0 = np.r_[t0, self._start_slacks(grasp, sigma0)]
+        unit = model.unit
+        x0 = np.r_[t0 / model.scale, self._start_slacks(grasp, sigma0) / unit]
         setup = time.perf_counter() - start
-        out = model.solver(x0=x0, p=np.asarray(grasp.equilibrium.wr), lbx=model.lbx,
+        out = model.solver(x0=x0, p=np.asarray(grasp.equilibrium.wr) / unit, lbx=model.lbx,
                            ubx=model.ubx, lbg=model.lbg, ubg=model.ubg)
         stats = model.solver.stats()
         raw = str(stats["return_status"])
-        x = np.asarray(out["x"]).ravel()
+        x = np.asarray(out["x"]).ravel()[: grasp.size] * model.scale
         lam_g = np.asarray(out["lam_g"]).ravel()
         fields = {
             "iterations": int(stats["iter_count"]),
@@ -205,17 +242,23 @@ class _IpoptSolver(Solver):
             "solve_time_s": float(stats["t_wall_total"]),
             "info": {"raw_status": raw, "model_built": built,
                      "backend_options": backend_settings.tolerances("ipopt", settings)
-                     | self.native_options()},
+                     | self._start_options(warm)},
         }
         return common.conclude(
-            self.id, self.formulation_record(), grasp, OUTCOME.get(raw, "failed"), x[: grasp.size],
-            self._objective(float(out["f"])), lambda: self._certificate(grasp, model, lam_g),
+            self.id, self.formulation_record(), grasp, OUTCOME.get(raw, "failed"), x,
+            self._objective(float(out["f"]), unit),
+            lambda: self._certificate(grasp, model, lam_g),
             **fields,
         )
 
-    def _objective(self, f: float) -> float:
-        """The formulation's objective from Ipopt's cost f."""
+    def _objective(self, f: float, unit: float) -> float:
+        """The formulation's objective from Ipopt's cost f, posed in the force unit."""
         raise NotImplementedError
+
+    def _start_options(self, warm: bool) -> dict:
+        """The caller's Ipopt options, and for a warm start ``mu_init`` = :data:`WARM_MU`
+        unless the caller sets it."""
+        return ({"mu_init": WARM_MU} if warm else {}) | self.native_options()
 
     def _certificate(self, grasp: Grasp, model: IpoptModel,
                      lam_g: np.ndarray) -> Certificate | None:
@@ -241,8 +284,8 @@ class IpoptBarrier(_IpoptSolver):
     def _start_slacks(self, grasp: Grasp, sigma: np.ndarray) -> np.ndarray:
         return np.maximum(-sigma, KAPPA_REL * float(np.min(grasp.fmin)))
 
-    def _objective(self, f: float) -> float:
-        return f
+    def _objective(self, f: float, unit: float) -> float:
+        return f / unit**2
 
 
 class IpoptMargin(_IpoptSolver):
@@ -262,14 +305,15 @@ class IpoptMargin(_IpoptSolver):
     def _start_slacks(self, grasp: Grasp, sigma: np.ndarray) -> np.ndarray:
         return np.array([-np.max(sigma)])
 
-    def _objective(self, f: float) -> float:
-        return -f
+    def _objective(self, f: float, unit: float) -> float:
+        return -f * unit
 
     def _certificate(self, grasp: Grasp, model: IpoptModel,
                      lam_g: np.ndarray) -> Certificate:
         """(u, λ) from Ipopt's multipliers: CasADi's Lagrangian is f + λ_gᵀ g, so the
         rows σ + s ≤ 0 give λ_ij ≥ 0 (Σλ = 1 at a stationary point) and the equality rows
-        y with u = T y (:attr:`Equilibrium.multiplier_map`)."""
+        y with u = T y (:attr:`Equilibrium.multiplier_map`). Posed in the force unit F,
+        f, and g are those in newtons over F: the same multipliers."""
         lam = np.where(np.isnan(grasp.weights), np.nan, 0.0)
         lam[model.index[:, 0], model.index[:, 1]] = np.maximum(lam_g[model.rank :], 0.0)
         u = grasp.equilibrium.multiplier_map @ lam_g[: model.rank]

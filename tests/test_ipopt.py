@@ -63,15 +63,45 @@ def test_high_settings_set_exact_bounds_and_passes_the_checker_at_1e_10():
 
 
 def test_warm_start_reaches_the_same_optimum_in_no_more_iterations():
+    """A warm start has its own nlpsol (its mu_init), built once and then reused."""
     g = instances.build("nosecone")
     solver = get("barrier:ipopt")
     cold = solver.solve(g)
+    assert solver.solve(g, warm_start=cold).info["model_built"] is True
     warm = solver.solve(g, warm_start=cold)
     assert warm.status == cold.status == "optimal"
     assert warm.info["model_built"] is False
+    assert warm.info["backend_options"]["mu_init"] == ipopt.WARM_MU
     assert check(g, warm.forces).barrier_cost == pytest.approx(
         check(g, cold.forces).barrier_cost, rel=1e-9)
     assert warm.iterations <= cold.iterations
+
+
+def scaled_forces(grasp, factor: float):
+    """``grasp`` with its force limits and wrench ``factor`` times larger (the same grasp
+    in another force unit: forces, margins ×factor, V ÷factor²)."""
+    fields = {name: getattr(grasp, name) for name in ("positions", "normals", "mu",
+                                                      "weights", "torsion", "reference_point")}
+    return type(grasp)(name=grasp.name, models=grasp.models, fmin=grasp.fmin * factor,
+                       fmax=grasp.fmax * factor, external_wrench=grasp.external_wrench * factor,
+                       **fields)
+
+
+@pytest.mark.parametrize("factor", [1e4, 1e-8])
+def test_the_nlps_are_posed_in_the_grasps_force_unit(factor):
+    """Ipopt's tolerances are absolute: in newtons, twodisk-w1 at 10⁴ times its forces
+    (V_0 ≈ 1e-8) ended 'Solve_Succeeded' percents above the optimum, and at 1e-8 times
+    (10 nN limits) the margin was declared negative. Posed in F = √(min fmin · max fmax),
+    both answer as for the grasp in its own unit."""
+    base = instances.build("twodisk-w1")
+    grasp = scaled_forces(base, factor)
+    barrier, margin = get("barrier:ipopt").solve(grasp), get("margin:ipopt").solve(grasp)
+    assert barrier.status == margin.status == "optimal"
+    reference = get("barrier:newton").solve(base).objective
+    assert barrier.objective * factor**2 == pytest.approx(reference, rel=1e-6)
+    assert check(grasp, barrier.forces).passed and check(grasp, margin.forces).passed
+    s_star = get("margin:clarabel-direct").solve(base).objective
+    assert margin.objective / factor == pytest.approx(s_star, rel=1e-6)
 
 
 def test_a_new_wrench_reuses_the_nlpsol():
