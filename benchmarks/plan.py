@@ -346,10 +346,31 @@ def plan(suite: suites.Suite, request: Request, run_id: str) -> Plan:
               for key, e in work.items()]
     solves.sort(key=lambda u: -u.meta["n_contacts"])
     units += _reference_units(work, meta, max(time_limit, suite.time_limit), users)
-    used = [*solvers, *([TRUTH_SOLVER] if any(u.kind == "truth" for u in units) else [])]
-    versions = {s: version(s) for s in used}
+    versions = {s: version(s) for s in _recorded_solvers(units + solves, solvers)}
     return Plan(units + solves, unsupported, versions, time_limit, notes,
                 [users[n].stamp() for n in users])
+
+
+def _recorded_solvers(units: list[Unit], solvers: dict) -> list[str]:
+    """The solvers whose versions a run records (``run.json``'s ``solvers``): those its
+    solve and truth units run, in the order of ``solvers``, then the installed methods of
+    its reference units and ``barrier:newton`` for its tracking units — not every solver
+    installed (a ``--dataset`` run of 22 solvers listed 43, and ``compare`` reported the
+    others' versions as differences of environment)."""
+    from gfobench.solvers.registry import installed
+
+    from .references import METHODS
+
+    ran = {u.solver for u in units if u.kind in ("solve", "truth")}
+    used = dict.fromkeys(s for s in solvers if s in ran)
+    for unit in units:
+        if unit.kind == "truth":
+            used.setdefault(unit.solver)
+        elif unit.kind == "reference":
+            used.update(dict.fromkeys(m for m in METHODS[unit.solver] if installed(m)))
+        elif unit.kind == "tracking":
+            used.setdefault("barrier:newton")
+    return list(used)
 
 
 def _source(users: dict[str, UserInstance], name: str) -> dict:

@@ -136,6 +136,23 @@ def test_name_clashes_are_refused(tmp_path):
                for line in lines)
 
 
+def test_a_run_records_the_versions_of_the_solvers_it_runs_only(tmp_path, monkeypatch):
+    """A dataset run's solvers are the core formulations' (not every installed one, which
+    ``compare`` would list as differences of environment), with the truth solver and the
+    reference methods."""
+    from gfobench.benchmarks.references import METHODS
+    from gfobench.solvers.registry import installed
+
+    monkeypatch.chdir(tmp_path)
+    _copy(tmp_path)
+    made = plan.plan(suites.SUITES["dataset"], plan.Request("dataset", dataset="grasps"), "t")
+    solved = {u.solver for u in made.units if u.kind in ("solve", "truth")}
+    methods = {m for u in made.units if u.kind == "reference" for m in METHODS[u.solver]
+               if installed(m)}
+    assert set(made.solvers) == solved | methods
+    assert not any(s.startswith("minmax-") for s in made.solvers)
+
+
 def test_globs_and_names_in_instances_make_units_workers_can_rebuild(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     _copy(tmp_path)

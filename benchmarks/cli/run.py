@@ -69,7 +69,9 @@ def run(
     solvers: Annotated[str | None, typer.Option(
         help=literal("Comma-separated solver specs: ids, patterns (barrier:*) or ids with "
                      "options and grids, ID[name=value,name=[v1,v2]] (docs/solvers.md); "
-                     "default: every installed solver."))] = None,
+                     "default: each section's formulations' installed solvers (the "
+                     "objectives sections the literature's, every other barrier, margin, "
+                     "pyramid-lp and pyramid-qp; docs/runs.md)."))] = None,
     instances: Annotated[str | None, typer.Option(
         help="Comma-separated instance names (built-ins, sphere-n16-s3, "
              "sphere-n8-s1-lr0.9) and grasp files, folders or globs (data/*.json); names "
