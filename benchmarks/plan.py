@@ -225,7 +225,8 @@ def _build(names: Sequence[str], faults: list[str],
             grasps[name] = instances.build(name)
         except (KeyError, ValueError) as error:
             message = error.args[0] if error.args else str(error)
-            faults.append(f"instance {name!r}: {message}")
+            # the message names the instance (instances.build's)
+            faults.append(f"--instances: {message}")
     return grasps
 
 

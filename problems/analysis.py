@@ -172,7 +172,9 @@ class GraspAnalysis:
         else:
             verdict = "yes" if self.force_closure else "no"
         rank = f"rank G = {self.rank}" + (" < 6" if self.rank < 6 else "")
-        return f"force closure: {verdict} ({rank}; {interior})"
+        # a deficient rank alone answers no, whatever the cones allow: say so
+        joiner = ", though there is " if self.rank < 6 and self.interior_internal_force else "; "
+        return f"force closure: {verdict} ({rank}{joiner}{interior})"
 
 
 def analyze(grasp: Grasp) -> GraspAnalysis:

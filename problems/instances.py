@@ -333,7 +333,9 @@ def _unknown_message(name: str, error: ValueError | None = None) -> str:
     schemes += f", <shape>-{'|'.join(random_families.VARIANT_IDS)}-n<N>-s<SEED>"
     return (
         f"unknown instance {name!r}{reason}; built-ins: {', '.join(BUILTINS)}; "
-        f"families: {schemes} (N = {random_families.N_RANGE[0]}…{random_families.N_RANGE[1]})"
+        f"published: {', '.join(PUBLISHED)}; "
+        f"families: {schemes} (N = {random_families.N_RANGE[0]}…{random_families.N_RANGE[1]}); "
+        "load-ratio members: NAME-lr<RATIO>"
     )
 
 
