@@ -106,3 +106,13 @@ def test_compare_shows_the_slowdown_and_the_moved_verdicts(two_runs, tmp_path):
 def test_compare_refuses_a_missing_run(tmp_path):
     out = CliRunner().invoke(app, ["compare", str(tmp_path / "a"), str(tmp_path / "b")])
     assert out.exit_code == 2 and "no such run folder" in out.output
+
+
+def test_compare_refuses_an_unwritable_html_folder_before_printing(two_runs, tmp_path):
+    a, b = two_runs
+    (tmp_path / "file").write_text("")
+    out = CliRunner().invoke(app, ["compare", str(a.path), str(b.path),
+                                   "--html", str(tmp_path / "file" / "html")])
+    assert out.exit_code == 2
+    assert out.output.strip().splitlines() == [
+        f"{tmp_path / 'file' / 'html'}: cannot write the report (Not a directory)"]

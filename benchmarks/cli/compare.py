@@ -34,6 +34,11 @@ def _ratio_lines(ratios) -> list[str]:
     return table_lines(shown)
 
 
+def _write_fault(out: Path, error: OSError) -> str:
+    """The one line of a report folder that cannot be written."""
+    return f"{out}: cannot write the report ({error.strerror or error})"
+
+
 def _html(comparison, out: Path) -> Path:
     from gfobench.report import Paragraph, Report, ReportSection, Table, write_report
 
@@ -99,6 +104,11 @@ def compare(
         a, b = store.load_run(run_a), store.load_run(run_b)
     except store.StoreError as error:
         refuse([str(error)])
+    if html is not None:  # refused before anything is printed, as a bad run folder is
+        try:
+            html.mkdir(parents=True, exist_ok=True)
+        except OSError as error:
+            refuse([_write_fault(html, error)])
     c = compare_runs(a, b, rtol, atol)
     echo = typer.echo
     echo(f"A: {run_a}  ({a.meta.get('suite', '—')}, started {a.meta.get('started', '—')})")
@@ -132,7 +142,7 @@ def compare(
         try:
             echo(f"\nreport: {_html(c, html)}")
         except OSError as error:
-            refuse([f"{html}: cannot write the report ({error.strerror or error})"])
+            refuse([_write_fault(html, error)])
 
 
 def register(app: typer.Typer) -> None:
