@@ -16,7 +16,7 @@ projected onto Gr t + wr = 0, with s_ij = max(−σ_ij, κ) (κ = κ_rel · min 
 barrier and s = −max σ_ij for the margin; ``warm_start`` forces replace the squeeze.
 
 Ipopt's tolerances are absolute, so both are posed in a force unit of the grasp,
-F = √(min fmin · max fmax) (:func:`force_unit`), and a soft contact's torsion m as m/e
+F = min fmin (:func:`force_unit`), and a soft contact's torsion m as m/e
 (e = μ_τ/μ, the coordinate in which its friction cone is round, as ``barrier:newton``
 poses it): x = (D⁻¹t/F, s/F) with D (:func:`variable_scale`) e at the torsions and 1
 elsewhere, the constraints divided by F, the barrier's cost multiplied by F²
@@ -31,8 +31,7 @@ the tests compare both numerically). Options: the level's ``tol``, ``acceptable_
 default relaxes the bounds s ≥ 0 by 1e-8), ``max_cpu_time``/``max_wall_time`` from the
 time limit, quiet (``print_level`` 0, ``sb``), and Ipopt's own ``max_iter`` and
 ``mu_strategy`` when a caller gives them. One ``nlpsol`` is built per grasp structure,
-accuracy level, time limit and cold or warm start (a warm start begins at ``mu_init`` =
-:data:`WARM_MU`) and reused for new wrenches (the setup time is building it, when
+accuracy level and time limit and reused for new wrenches (the setup time is building it, when
 this solve does, and the start point; the solve time is CasADi's ``t_wall_total``). The
 margin's multipliers give the infeasibility certificate.
 """
@@ -55,10 +54,6 @@ from . import backend_settings, common
 from .backends import IPOPT
 from .base import Result, Solver
 
-#: Ipopt's first barrier parameter from a warm start (its default 0.1 pushes a point near
-#: the optimum back into the interior: nosecone took 27 iterations warm, 19 cold; 15 warm
-#: at 1e-4, and no built-in took more warm than cold)
-WARM_MU = 1e-4
 #: Ipopt return status → outcome (anything else, e.g. Solved_To_Acceptable_Level, fails)
 OUTCOME = {
     "Solve_Succeeded": "solved",
@@ -119,8 +114,8 @@ def squeeze_start(grasp: Grasp) -> np.ndarray:
 
 
 def force_unit(grasp: Grasp) -> float:
-    """F = √(min fmin · max fmax) [N]: the unit in which the NLPs are posed."""
-    return float(np.sqrt(np.min(grasp.fmin) * np.max(grasp.fmax)))
+    """F = min fmin [N]: the unit in which the NLPs are posed (κ's too)."""
+    return float(np.min(grasp.fmin))
 
 
 def variable_scale(grasp: Grasp) -> np.ndarray:
@@ -188,8 +183,7 @@ class _IpoptSolver(Solver):
         """The slacks' start from the start's σ values (K,)."""
         raise NotImplementedError
 
-    def _build(self, grasp: Grasp, settings: str, time_limit: float | None,
-               warm: bool) -> IpoptModel:
+    def _build(self, grasp: Grasp, settings: str, time_limit: float | None) -> IpoptModel:
         eq = grasp.equilibrium
         m = grasp.size
         unit, scale = force_unit(grasp), variable_scale(grasp)
@@ -201,7 +195,7 @@ class _IpoptSolver(Solver):
         g = ca.vertcat(ca.mtimes(ca.DM(eq.Gr * (scale / unit)), t) + p, sigma / unit + s)
         options = backend_settings.tolerances("ipopt", settings)
         options |= backend_settings.time_limit_options("ipopt", time_limit)
-        options |= {"print_level": 0, "sb": "yes"} | self._start_options(warm)
+        options |= {"print_level": 0, "sb": "yes"} | self.native_options()
         solver = ca.nlpsol(
             "gfo", "ipopt",
             {"x": ca.vertcat(t, s), "p": p, "f": self._cost(grasp, s, index), "g": g},
@@ -219,12 +213,11 @@ class _IpoptSolver(Solver):
         if not grasp.equilibrium.in_range:
             return common.outside_range(self.id, grasp)
         start = time.perf_counter()
-        warm = warm_start is not None
-        key = (common.structure_key(grasp), settings, time_limit, warm)
+        key = (common.structure_key(grasp), settings, time_limit)
         model = self._models.get(key)
         built = model is None
         if built:
-            model = self._models.put(key, self._build(grasp, settings, time_limit, warm))
+            model = self._models.put(key, self._build(grasp, settings, time_limit))
         t0 = squeeze_start(grasp) if warm_start is None else np.asarray(warm_start, float)
         sigma0 = constraint_values(grasp, t0)[model.index[:, 0], model.index[:, 1]]
         unit = model.unit
@@ -242,7 +235,7 @@ class _IpoptSolver(Solver):
             "solve_time_s": float(stats["t_wall_total"]),
             "info": {"raw_status": raw, "model_built": built,
                      "backend_options": backend_settings.tolerances("ipopt", settings)
-                     | self._start_options(warm)},
+                     | self.native_options()},
         }
         return common.conclude(
             self.id, self.formulation_record(), grasp, OUTCOME.get(raw, "failed"), x,
@@ -254,11 +247,6 @@ class _IpoptSolver(Solver):
     def _objective(self, f: float, unit: float) -> float:
         """The formulation's objective from Ipopt's cost f, posed in the force unit."""
         raise NotImplementedError
-
-    def _start_options(self, warm: bool) -> dict:
-        """The caller's Ipopt options, and for a warm start ``mu_init`` = :data:`WARM_MU`
-        unless the caller sets it."""
-        return ({"mu_init": WARM_MU} if warm else {}) | self.native_options()
 
     def _certificate(self, grasp: Grasp, model: IpoptModel,
                      lam_g: np.ndarray) -> Certificate | None:

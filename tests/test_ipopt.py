@@ -63,15 +63,12 @@ def test_high_settings_set_exact_bounds_and_passes_the_checker_at_1e_10():
 
 
 def test_warm_start_reaches_the_same_optimum_in_no_more_iterations():
-    """A warm start has its own nlpsol (its mu_init), built once and then reused."""
     g = instances.build("nosecone")
     solver = get("barrier:ipopt")
     cold = solver.solve(g)
-    assert solver.solve(g, warm_start=cold).info["model_built"] is True
     warm = solver.solve(g, warm_start=cold)
     assert warm.status == cold.status == "optimal"
     assert warm.info["model_built"] is False
-    assert warm.info["backend_options"]["mu_init"] == ipopt.WARM_MU
     assert check(g, warm.forces).barrier_cost == pytest.approx(
         check(g, cold.forces).barrier_cost, rel=1e-9)
     assert warm.iterations <= cold.iterations
@@ -91,8 +88,8 @@ def scaled_forces(grasp, factor: float):
 def test_the_nlps_are_posed_in_the_grasps_force_unit(factor):
     """Ipopt's tolerances are absolute: in newtons, twodisk-w1 at 10⁴ times its forces
     (V_0 ≈ 1e-8) ended 'Solve_Succeeded' percents above the optimum, and at 1e-8 times
-    (10 nN limits) the margin was declared negative. Posed in F = √(min fmin · max fmax),
-    both answer as for the grasp in its own unit."""
+    (10 nN limits) the margin was declared negative. Posed in F = min fmin, both answer
+    as for the grasp in its own unit."""
     base = instances.build("twodisk-w1")
     grasp = scaled_forces(base, factor)
     barrier, margin = get("barrier:ipopt").solve(grasp), get("margin:ipopt").solve(grasp)

@@ -155,7 +155,7 @@ def test_dask_local_cluster(fakes, tmp_path):
 @pytest.mark.parametrize(("args", "message"), [
     (["--suite", "nope"], "--suite: 'nope': must be one of smoke"),
     (["--solvers", "margin:nope"], "--solvers: 'margin:nope': no such solver"),
-    (["--instances", "sphere-n1-s0"], "instance 'sphere-n1-s0':"),
+    (["--instances", "sphere-n1-s0"], "--instances: unknown instance 'sphere-n1-s0' (n must"),
     (["--settings", "medium"], "--settings: 'medium': must be one of"),
     (["--repeats", "0"], "--repeats: must be from 1 to 1000"),
     (["--family", "torus"], "--family: 'torus': must be one of"),
