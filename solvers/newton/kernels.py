@@ -331,14 +331,12 @@ def barrier_core(positions, normals, models, mu, fmin, fmax, weights, torsion,
         return OUTSIDE_RANGE, np.nan, 0, kappa
     geo = contact_geometry(models, normals, mu, fmin, fmax, weights, torsion)
     GrT, wr, _, D = torsion_coordinates(geo, np.ascontiguousarray(Gr.T), wr, T)
-    if D.shape[0]:
-        if warm.shape[0] == D.shape[0]:
-            warm = warm / D
-        code, V, steps, kappa = reduced_core(geo, GrT, wr, kappa, eps, max_iter, warm, t_out,
-                                             scr, work)
-        rescale(t_out, D, False)
-        return code, V, steps, kappa
-    return reduced_core(geo, GrT, wr, kappa, eps, max_iter, warm, t_out, scr, work)
+    if D.shape[0] and warm.shape[0]:
+        warm = warm / D
+    code, V, steps, kappa = reduced_core(geo, GrT, wr, kappa, eps, max_iter, warm, t_out,
+                                         scr, work)
+    rescale(t_out, D, False)
+    return code, V, steps, kappa
 
 
 @njit
