@@ -8,6 +8,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from pathlib import Path
 
+from gfobench.problems.fault_text import cannot_write
 from gfobench.report import Report, write_report
 
 from . import sections, store
@@ -55,5 +56,4 @@ def write_run_report(run: Path | str, out: Path | str | None = None,
     try:
         return write_report(report, out)
     except OSError as error:
-        raise ReportInputError(f"{out}: cannot write the report ({error.strerror or error})"
-                               ) from None
+        raise ReportInputError(cannot_write(out, "the report", error)) from None

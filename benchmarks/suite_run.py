@@ -21,6 +21,8 @@ from typing import TYPE_CHECKING
 
 import typer
 
+from gfobench.problems.fault_text import cannot_write
+
 if TYPE_CHECKING:
     from . import store as store_types
 
@@ -308,7 +310,6 @@ def _run_locked(suite: str, specs, instances, dataset, family, settings, repeats
     except (runner.WorkerStartError, store.StoreError) as error:
         raise RunRefused([str(error)]) from None
     except OSError as error:
-        raise RunRefused([f"{run_dir}: cannot write the run ({error.strerror or error})"]) \
-            from None
+        raise RunRefused([cannot_write(run_dir, "the run", error)]) from None
     return store.Run(run_dir, tables["results"], tables["forces"], tables["truth"],
                      tables["tracking"], meta, tables["references"])

@@ -24,6 +24,12 @@ class GraspFileError(ValueError):
         super().__init__("\n".join(self.faults))
 
 
+def cannot_write(path, what: str, error: OSError) -> str:
+    """The one line of ``what`` (``the run``, ``the report``…) that could not be written at
+    ``path``: ``PATH: cannot write WHAT (REASON)``."""
+    return f"{path}: cannot write {what} ({error.strerror or error})"
+
+
 def show(value, limit: int = SHOW_LIMIT) -> str:
     """A short, one-line JSON-like rendering of ``value`` for a fault message (control
     characters escaped, nesting below two levels and long lists elided, at most ``limit``

@@ -11,6 +11,8 @@ from typing import Annotated
 
 import typer
 
+from gfobench.problems.fault_text import cannot_write
+
 from .common import help_text, refuse
 
 
@@ -104,11 +106,6 @@ def _user_grasps(run) -> dict:
     return users
 
 
-def _write_fault(out: Path, error: OSError) -> str:
-    """The one line of a baseline folder that cannot be written (as ``report``'s)."""
-    return f"{out}: cannot write the baseline ({error.strerror or error})"
-
-
 def _write_baseline(run_dir: Path, out: Path, table) -> None:
     """Copy the run's results, references and run.json into ``out`` and write the
     fragility ``table`` there (OSError when ``out`` cannot be written)."""
@@ -150,7 +147,7 @@ def baseline(
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as error:
-        refuse([_write_fault(out, error)])
+        refuse([cannot_write(out, "the baseline", error)])
 
     def progress(done: int, total: int) -> None:
         if done == total or done % 25 == 0:
@@ -160,7 +157,7 @@ def baseline(
     try:
         _write_baseline(Path(run_dir), out, table)
     except OSError as error:
-        refuse([_write_fault(out, error)])
+        refuse([cannot_write(out, "the baseline", error)])
     fragile = table[table["fragile"]]
     typer.echo(f"baseline {out}: {len(table)} verdicts, {len(fragile)} fragile "
                f"({variants} relabelings each)")

@@ -16,6 +16,8 @@ from typing import Annotated
 
 import typer
 
+from gfobench.problems.fault_text import cannot_write
+
 from .common import help_text, refuse
 
 
@@ -32,11 +34,6 @@ def _ratio_lines(ratios) -> list[str]:
                   zip(ratios["min_ratio"], ratios["max_ratio"], strict=True)],
     })[["solver", "solves", "median A", "median B", "B / A", "quartiles", "range"]]
     return table_lines(shown)
-
-
-def _write_fault(out: Path, error: OSError) -> str:
-    """The one line of a report folder that cannot be written."""
-    return f"{out}: cannot write the report ({error.strerror or error})"
 
 
 def _html(comparison, out: Path) -> Path:
@@ -108,7 +105,7 @@ def compare(
         try:
             html.mkdir(parents=True, exist_ok=True)
         except OSError as error:
-            refuse([_write_fault(html, error)])
+            refuse([cannot_write(html, "the report", error)])
     c = compare_runs(a, b, rtol, atol)
     echo = typer.echo
     echo(f"A: {run_a}  ({a.meta.get('suite', '—')}, started {a.meta.get('started', '—')})")
@@ -142,7 +139,7 @@ def compare(
         try:
             echo(f"\nreport: {_html(c, html)}")
         except OSError as error:
-            refuse([_write_fault(html, error)])
+            refuse([cannot_write(html, "the report", error)])
 
 
 def register(app: typer.Typer) -> None:
