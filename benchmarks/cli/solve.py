@@ -79,13 +79,11 @@ def solver_rows() -> list[dict]:
     return rows
 
 
-def option_rows(spec: str) -> list[dict]:
-    """The options the id of ``spec`` (an id, or ``ID[name=value,...]``: its id) takes:
-    name, type, default (null: the backend's own), allowed values, help, and whether it
-    is the backend's own setting."""
-    from gfobench.solvers.registry import REGISTRY, base_id, solver_class
+def option_rows(solver_id: str) -> list[dict]:
+    """The options ``solver_id`` takes: name, type, default (null: the backend's own),
+    allowed values, help, and whether it is the backend's own setting."""
+    from gfobench.solvers.registry import REGISTRY, solver_class
 
-    solver_id = base_id(spec)
     cls = solver_class(solver_id)
     backend = REGISTRY[solver_id][2].get("backend", getattr(cls, "backend", None))
     return [{"name": o.name, "type": o.type.__name__, "default": o.default,
@@ -107,8 +105,9 @@ def solvers(
     from gfobench.solvers.registry import base_id
 
     if options is not None:
+        solver_id = base_id(options)  # a spec with options: those of its id
         try:
-            rows = option_rows(options)
+            rows = option_rows(solver_id)
         except UnknownSolver as error:
             refuse([f"--options: {error}"])
         if json_output:
@@ -116,7 +115,6 @@ def solvers(
             return
         from gfobench.solvers.options import format_value
 
-        solver_id = base_id(options)
         table = Table("option", "type", "default", "allowed", "help", "backend's own",
                       title=solver_id)
         for row in rows:
