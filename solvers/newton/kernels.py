@@ -214,46 +214,56 @@ def minimize(t, kappa, eps, max_iter, geo, GrT, wr, dk, scr, work):
             # no descent left: the rounding floor when λ² is noise beside V
             return (CONVERGED if -lam2 <= NEAR * V else SINGULAR), V, step
         final = lam2 <= 2.0 * eps * V
-        if final or lam2 <= NEAR * V:
-            trial_point(t, d, 1.0, GrT, wr, t2, c)
-            V2 = barrier_derivatives(t2, kappa, geo, scr, g2, Hb2)
-            if np.isfinite(V2) and V2 <= V + ROUNDING * abs(V):
-                t[:] = t2
-                V = V2
-                g, g2 = g2, g
-                Hb, Hb2 = Hb2, Hb
-                if final or lam2 >= lam2_prev:
-                    return CONVERGED, V, step + 1
-                lam2_prev = lam2
-                continue
-            # the full step is worse beyond rounding although λ² ≤ NEAR·V: the precision of
-            # the Newton direction is exhausted (the rounding floor)
-            return CONVERGED, V, step
+        # below λ² ≤ NEAR·V the full step, kept when it does not make V worse beyond
+        # rounding; else Armijo's rule, from α = 1 or the expanded α
+        near = final or lam2 <= NEAR * V
         alpha = 1.0
-        if lam2 > EXPAND * V:
+        if not near and lam2 > EXPAND * V:
             alpha = _expanded_step(t, d, V, lam2, kappa, geo, GrT, wr, scr, t2, c)
             if alpha == 0.0:
                 alpha = 0.5
         # the first trial with its derivatives (usually accepted), the halvings by value
-        # only: the derivatives of a rejected point are never needed
-        trial_point(t, d, alpha, GrT, wr, t2, c)
-        V2 = barrier_derivatives(t2, kappa, geo, scr, g2, Hb2)
-        accepted = V2 <= V - ARMIJO * alpha * lam2 and V2 < V
+        # only, and the derivatives of the halving accepted: the derivatives of a rejected
+        # point are never needed. One call of each in the loop, since every inlined call
+        # is compiled again (docs/newton.md)
         halvings = 0
-        while not accepted and halvings < HALVINGS:
+        derivatives = True
+        fresh = True
+        accepted = False
+        while True:
+            if fresh:
+                trial_point(t, d, alpha, GrT, wr, t2, c)
+            if derivatives:
+                V2 = barrier_derivatives(t2, kappa, geo, scr, g2, Hb2)
+                if accepted:
+                    break
+            else:
+                V2 = barrier_value(t2, kappa, geo, scr)
+            if near:
+                accepted = np.isfinite(V2) and V2 <= V + ROUNDING * abs(V)
+                break
+            accepted = V2 <= V - ARMIJO * alpha * lam2 and V2 < V
+            if accepted:
+                if derivatives:
+                    break
+                derivatives = True
+                fresh = False
+                continue
+            if halvings == HALVINGS:
+                break
             alpha *= 0.5
             halvings += 1
-            trial_point(t, d, alpha, GrT, wr, t2, c)
-            V2 = barrier_value(t2, kappa, geo, scr)
-            if V2 <= V - ARMIJO * alpha * lam2 and V2 < V:
-                accepted = True
-                V2 = barrier_derivatives(t2, kappa, geo, scr, g2, Hb2)
+            derivatives = False
         if not accepted:
-            return LINE_SEARCH, V, step
+            # a full step worse beyond rounding although λ² ≤ NEAR·V: the precision of the
+            # Newton direction is exhausted (the rounding floor)
+            return (CONVERGED if near else LINE_SEARCH), V, step
         t[:] = t2
         V = V2
         g, g2 = g2, g
         Hb, Hb2 = Hb2, Hb
+        if near and (final or lam2 >= lam2_prev):
+            return CONVERGED, V, step + 1
         lam2_prev = lam2
     return ITERATION_LIMIT, V, max_iter
 

@@ -435,12 +435,12 @@ def _kkt_solve(g, c, gs, Hb, inv, GrT, r, bordered, models, offsets, b, coef, Sr
         for k in range(r):
             nu[k] -= z2[k] * ds
     # Δt = −H⁻¹ (g + b Δs + Grᵀ ν)
+    base = g
     if bordered:
         for a in range(m):
             d_out[a] = g[a] + b[a] * ds
-        grt_times(GrT, nu, 1.0, d_out, d_out)
-    else:
-        grt_times(GrT, nu, 1.0, g, d_out)
+        base = d_out
+    grt_times(GrT, nu, 1.0, base, d_out)
     for a in range(m):
         d_out[a] = -d_out[a]
     _blocks_solve(Hb, inv, models, offsets, d_out)
@@ -523,7 +523,7 @@ def kkt_step(g, c, Hb, GrT, geo, work, b, gs, hss):
     and :func:`grt_times`, and the hard blocks' shares of S, :func:`_hard_schur6` — the
     same sums in the same order.)
 
-    It is the costliest kernel to compile (38 s of CPU from an empty cache, docs/newton.md),
+    It is the costliest kernel to compile (28 s of CPU from an empty cache, docs/newton.md),
     and numba compiles it once per argument types: every caller passes geo with the same types
     (:func:`.layout_kernels.contact_geometry`) and no literal constant, so it is compiled
     once.
@@ -546,9 +546,21 @@ def kkt_step(g, c, Hb, GrT, geo, work, b, gs, hss):
     m = GrT.shape[0]
     ok, coef = _kkt_factor(Hb, inv, GrT, r, bordered, models, offsets, b, hss, Sr, grb, z2, Y,
                            yb)
-    ds = _kkt_solve(g, c, gs, Hb, inv, GrT, r, bordered, models, offsets, b, coef, Sr, grb,
-                    z2, d_out, nu)
+    ds = 0.0
+    res_s = 0.0
     for it in range(REFINEMENTS + 1):
+        # the solve (it = 0), then each refinement against the residual of the full system
+        # (same factors): one call of the inlined solve, which is compiled once per call
+        rhs_t, rhs_c, rhs_s, out_t, out_nu = ((g, c, gs, d_out, nu) if it == 0
+                                              else (res_t, res_c, res_s, delta, dnu))
+        dds = _kkt_solve(rhs_t, rhs_c, rhs_s, Hb, inv, GrT, r, bordered, models, offsets, b,
+                         coef, Sr, grb, z2, out_t, out_nu)
+        if it:
+            for a in range(m):
+                d_out[a] += delta[a]
+            for k in range(r):
+                nu[k] += dnu[k]
+        ds = dds if it == 0 else ds + dds
         # the step's two decrement estimates, −(gᵀΔt + g_s Δs) and its quadratic form: they
         # agree in exact arithmetic; refine only when they do not (ill-conditioning). The
         # form is Σ‖L_iᵀ Δt_i‖², and H Δt is formed only for a refinement's residual
@@ -569,13 +581,6 @@ def kkt_step(g, c, Hb, GrT, geo, work, b, gs, hss):
                 res_s += b[a] * d_out[a]
         grt_times(GrT, nu, 1.0, res_t, res_t)
         gr_times(GrT, d_out, 1.0, c, res_c)
-        dds = _kkt_solve(res_t, res_c, res_s, Hb, inv, GrT, r, bordered, models, offsets, b,
-                         coef, Sr, grb, z2, delta, dnu)
-        for a in range(m):
-            d_out[a] += delta[a]
-        for k in range(r):
-            nu[k] += dnu[k]
-        ds += dds
     # exact projection onto {Gr Δt = −c} (Gr has orthonormal rows): its rounding would
     # otherwise meet the large multipliers ν of an active quadratic piece
     gr_times(GrT, d_out, 1.0, c, res_c)

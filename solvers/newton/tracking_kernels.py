@@ -261,8 +261,22 @@ def track_update(law, t, w_prev, w_new, gain, zeta_dt_max, kappa, geo, GrT, T, s
     g, Hb = work[W_GRAD], work[W_HESS]
     d = work[W_STEP]
     m, r = GrT.shape
+    dwr, shift = work[W_C], work[W_TRIAL]
+    if law != PREDICTOR:
+        for k in range(r):
+            v = 0.0
+            for q in range(6):
+                v += T[q, k] * (w_new[q] - w_prev[q])
+            dwr[k] = v
+        for a in range(m):
+            v = 0.0
+            for k in range(r):
+                v -= GrT[a, k] * dwr[k]
+            shift[a] = v
+            t[a] += v
+    # one call for both laws: each inlined call is compiled again (docs/newton.md)
+    barrier_derivatives(t, kappa, geo, scr, g, Hb)
     if law == PREDICTOR:
-        barrier_derivatives(t, kappa, geo, scr, g, Hb)
         for a in range(m):
             g[a] *= gain
         c = work[W_C]
@@ -272,19 +286,6 @@ def track_update(law, t, w_prev, w_new, gain, zeta_dt_max, kappa, geo, GrT, T, s
             for a in range(m):
                 t[a] += d[a]
         return np.nan
-    dwr, shift = work[W_C], work[W_TRIAL]
-    for k in range(r):
-        v = 0.0
-        for q in range(6):
-            v += T[q, k] * (w_new[q] - w_prev[q])
-        dwr[k] = v
-    for a in range(m):
-        v = 0.0
-        for k in range(r):
-            v -= GrT[a, k] * dwr[k]
-        shift[a] = v
-        t[a] += v
-    barrier_derivatives(t, kappa, geo, scr, g, Hb)
     dV = 0.0
     for a in range(m):
         dV += g[a] * shift[a]
