@@ -130,7 +130,8 @@ def user_run(tmp_path_factory) -> tuple[Path, str]:
 def test_the_run_summary_shows_every_grid_combination_by_its_spec(user_run):
     _, output = user_run
     rows = [line.split()[1] for line in output.splitlines() if "pyramid-lp:highs" in line]
-    assert rows == ["pyramid-lp:highs[facets=4]", "pyramid-lp:highs[facets=8]"]
+    # the summary orders its rows by time, which two such close solvers may swap
+    assert sorted(rows) == ["pyramid-lp:highs[facets=4]", "pyramid-lp:highs[facets=8]"]
 
 
 def test_a_baseline_of_a_run_with_user_files_reads_them_back(user_run, monkeypatch):
