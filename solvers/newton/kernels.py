@@ -227,13 +227,11 @@ def minimize(t, kappa, eps, max_iter, geo, GrT, wr, dk, scr, work):
         # point are never needed. One call of each in the loop, since every inlined call
         # is compiled again (docs/newton.md)
         halvings = 0
-        derivatives = True
-        fresh = True
         accepted = False
         while True:
-            if fresh:
+            if not accepted:
                 trial_point(t, d, alpha, GrT, wr, t2, c)
-            if derivatives:
+            if halvings == 0 or accepted:
                 V2 = barrier_derivatives(t2, kappa, geo, scr, g2, Hb2)
                 if accepted:
                     break
@@ -244,16 +242,13 @@ def minimize(t, kappa, eps, max_iter, geo, GrT, wr, dk, scr, work):
                 break
             accepted = V2 <= V - ARMIJO * alpha * lam2 and V2 < V
             if accepted:
-                if derivatives:
+                if halvings == 0:
                     break
-                derivatives = True
-                fresh = False
-                continue
-            if halvings == HALVINGS:
+            elif halvings == HALVINGS:
                 break
-            alpha *= 0.5
-            halvings += 1
-            derivatives = False
+            else:
+                alpha *= 0.5
+                halvings += 1
         if not accepted:
             # a full step worse beyond rounding although λ² ≤ NEAR·V: the precision of the
             # Newton direction is exhausted (the rounding floor)
