@@ -9,11 +9,11 @@ Every solver module takes its backend options from :func:`tolerances` and its ti
 from :func:`time_limit_options`; ``docs/solvers.md`` prints the same table.
 
 Absolute stopping tolerances on the duality gap (Clarabel's ``tol_gap_abs``, ECOS's
-``abstol``) would otherwise stop a solve at an absolute gap of 1e-7 on an objective of
-6.6e-4 (a relative error of 1.5e-4): they are the level's tolerance times
-:data:`ABS_GAP_FACTOR`, so that the relative criterion (``tol_gap_rel``, ``reltol``)
-decides for any objective above 1e-6 of its unit, and a relative target means the same on
-V_0 = 1e-3 and 1e5.
+``abstol``, ProxQP's and PIQP's ``eps_duality_gap_abs``) would otherwise stop a solve at
+an absolute gap of 1e-7 on an objective of 6.6e-4 (a relative error of 1.5e-4): they are
+the level's tolerance times :data:`ABS_GAP_FACTOR`, so that the relative criterion
+(``tol_gap_rel``, ``reltol``, ``eps_duality_gap_rel``) decides for any objective above
+1e-6 of its unit, and a relative target means the same on V_0 = 1e-3 and 1e5.
 """
 
 from __future__ import annotations
@@ -61,13 +61,13 @@ TOLERANCES: dict[str, dict[str, tuple[float, float, float]]] = {
         "eps_rel": _T,
         # read only with check_duality_gap=True (set by pyramid_qp): without the gap test
         # ProxQP stops up to 1e-4 above the optimum at eps 1e-7 (qpbenchmark sets both)
-        "eps_duality_gap_abs": _T,
+        "eps_duality_gap_abs": _ABS,
         "eps_duality_gap_rel": _T,
     },
     "piqp": {
         "eps_abs": _T,
         "eps_rel": _T,
-        "eps_duality_gap_abs": _T,
+        "eps_duality_gap_abs": _ABS,
         "eps_duality_gap_rel": _T,
     },
     "daqp": {"primal_tol": _T, "dual_tol": _T},

@@ -82,7 +82,8 @@ def solved(solver_id: str, name: str, level: str = "default") -> tuple[Result, C
 def test_settings_map_the_three_tolerances_onto_every_backend():
     """Each backend is asked for the level's backend tolerance (a tenth of the judged
     objective tolerance); absolute duality-gap tolerances are that times ABS_GAP_FACTOR."""
-    absolute = {("clarabel", "tol_gap_abs"), ("ecos", "abstol")}
+    absolute = {("clarabel", "tol_gap_abs"), ("ecos", "abstol"),
+                ("proxqp", "eps_duality_gap_abs"), ("piqp", "eps_duality_gap_abs")}
     for backend, table in backend_settings.TOLERANCES.items():
         for level in SETTINGS_TOL:
             tol = backend_settings.BACKEND_TOL[level]
