@@ -114,7 +114,7 @@ def dual_lower_bound(grasp: Grasp, data: ConicData, P: sp.spmatrix, q: np.ndarra
         c = data.bound_column
         spread += (abs(float(r[c])) + float(slack[c])) * float(np.max(R))
     if margin >= 0:  # s ∈ [0, max fmax]: min over it of r_s·s is min(0, r_s)·max fmax
-        cap = float(np.max(grasp.fmax)) * (1 + ROUNDING)
+        cap = grasp.force_scale * (1 + ROUNDING)
         spread += (max(0.0, -float(r[margin])) + float(slack[margin])) * cap
     quadratic, err1 = fsum_dot(x, Px)
     err1 += ROUNDING * float(np.abs(x) @ (abs(P) @ np.abs(x)))

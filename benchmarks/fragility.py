@@ -163,8 +163,8 @@ def fragility(results: pd.DataFrame, count: int = VARIANTS, seed: int = 0,
             if seen == base == "optimal" and judged["objective"] is not None:
                 objectives.append(judged["objective"])
                 if not pd.isna(row["objective"]) and relative_gap(
-                        judged["objective"], float(row["objective"]),
-                        row["formulation"]) > objective_tol(row["settings"]):
+                        judged["objective"], float(row["objective"]), row["formulation"],
+                        grasp.force_scale) > objective_tol(row["settings"]):
                     moved = True
         reasons = definitional(row["message"], row["solve_time_s"], row["time_limit_s"])
         if len(outcomes) > 1 or moved:

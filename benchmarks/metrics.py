@@ -15,8 +15,10 @@ Definitions (``docs/report.md``)
 - Agreement: each verdict's objective against the certified reference of its instance ×
   formulation (:mod:`gfobench.benchmarks.references`, solved apart, never an answer under
   test); gaps are relative, |x − x_ref| / |x_ref| (margins: the denominator at least
-  :data:`MARGIN_FLOOR`), judged at :data:`OBJECTIVE_TOL` of the settings, forces by
-  max |f − f_ref| / max(‖f_ref‖∞, 1) on its square root; an objective better than the
+  :func:`~gfobench.benchmarks.store.frames.margin_floor`, 1e-7 times the grasp's force
+  scale, its largest fmax), judged at :data:`OBJECTIVE_TOL` of the settings, forces by
+  max |f − f_ref| / ‖f_ref‖∞ (at least the same floor) on its square root; so the same
+  grasp in other force units is judged the same; an objective better than the
   reference by more than the tolerance is ``infeasible-side``. The solvers of
   :func:`required_solvers` must pass.
 - Time of a solver on a problem (instance × settings): the median over its solves; a
@@ -37,6 +39,8 @@ import pandas as pd
 
 from gfobench.solvers.formulations import FORMULATIONS
 
+from .store.frames import margin_floor
+
 #: the shift of shifted geometric means [s] of a group in which nothing was solved
 TIME_SHIFT_S = 1e-3
 #: formulations whose optimum is unique: compared by objective and forces
@@ -47,9 +51,6 @@ MAXIMIZE = tuple(f.name for f in FORMULATIONS.values() if f.sense == "max")
 #: square root: a point whose objective is within ε of a strictly convex minimum is only
 #: pinned to within about √ε (the minimum is flat to first order)
 OBJECTIVE_TOL = {"low": 1e-3, "default": 1e-6, "high": 1e-9}
-#: the least |s*| [N] a margin (or pyramid-LP) gap is relative to: margins at or below it
-#: are borderline, where a relative gap means nothing
-MARGIN_FLOOR = 1e-6
 PROBLEM = ["instance", "settings"]
 
 
@@ -59,10 +60,12 @@ def objective_tol(settings: str) -> float:
     return OBJECTIVE_TOL.get(str(settings), OBJECTIVE_TOL["default"])
 
 
-def relative_gap(x: float, ref: float, formulation: str) -> float:
-    """|x − ref| / |ref|, the denominator at least :data:`MARGIN_FLOOR` for the margin
-    formulations (V_0 and the pyramid QP's cost are > 0: purely relative)."""
-    floor = MARGIN_FLOOR if formulation in MAXIMIZE else np.finfo(float).tiny
+def relative_gap(x: float, ref: float, formulation: str, force_scale) -> float:
+    """|x − ref| / |ref|, the denominator at least :func:`margin_floor` of the grasp's
+    ``force_scale`` [N] for the margin formulations, where a margin at or below it is
+    borderline and a relative gap means nothing (V_0 and the pyramid QP's cost are > 0:
+    purely relative)."""
+    floor = margin_floor(force_scale) if formulation in MAXIMIZE else np.finfo(float).tiny
     return abs(x - ref) / max(abs(ref), floor)
 
 
@@ -109,10 +112,6 @@ def rates(results: pd.DataFrame, by: tuple[str, ...] = ("solver",)) -> pd.DataFr
     columns = ["verdicts", "scored", "success_rate", "claims", "correct_rate", "borderline",
                "failed", "timeout"]
     return out[columns].reset_index()
-
-
-def _relative(x: pd.Series, ref: pd.Series) -> pd.Series:
-    return (x - ref).abs() / np.maximum(ref.abs(), 1.0)
 
 
 #: the formulations whose solvers on interior-point backends (the classes' ``must_agree``
@@ -164,7 +163,7 @@ def agreement(results: pd.DataFrame, forces: pd.DataFrame,
     Returns one row per formulation × instance × settings × solver with ``objective``,
     ``reference`` and ``reference_status`` (:mod:`gfobench.benchmarks.references`),
     ``objective_gap`` (:func:`relative_gap`), ``forces_gap`` (``barrier`` and
-    ``pyramid-qp``: max |f − f_ref| / max(‖f_ref‖∞, 1)), ``tolerance``
+    ``pyramid-qp``: max |f − f_ref| / max(‖f_ref‖∞, :func:`margin_floor`)), ``tolerance``
     (:func:`objective_tol` of the settings), ``required`` (:func:`is_required`),
     ``verdict`` (:data:`AGREEMENT_VERDICTS`) and ``agrees`` (pass: true; off or
     infeasible-side: false; else NA). An optimal answer passes when its objective gap is
@@ -176,7 +175,8 @@ def agreement(results: pd.DataFrame, forces: pd.DataFrame,
     from .references import USABLE
 
     keys = ["formulation", *PROBLEM]
-    df = verdicts(results)[[*keys, "solver", "status", "objective", "check_passed"]].copy()
+    df = verdicts(results)[[*keys, "solver", "status", "objective", "check_passed",
+                            "force_scale"]].copy()
     if references is None or references.empty:
         refs = pd.DataFrame(columns=["formulation", "instance", "reference",
                                      "reference_status"])
@@ -199,15 +199,15 @@ def agreement(results: pd.DataFrame, forces: pd.DataFrame,
         gap = fgap = np.nan
         if usable and answered:
             x, ref = float(row.objective), float(row.reference)
-            gap = relative_gap(x, ref, row.formulation)
+            floor = margin_floor(row.force_scale)
+            gap = relative_gap(x, ref, row.formulation, row.force_scale)
             f = vectors.get((row.instance, row.settings, row.solver))
             f_ref = ref_forces.get((row.instance, row.formulation))
             if row.formulation in UNIQUE_OPTIMUM and f is not None and f_ref is not None \
                     and f.shape == f_ref.shape:
-                fgap = float(np.max(np.abs(f - f_ref)) / max(np.max(np.abs(f_ref)), 1.0))
+                fgap = float(np.max(np.abs(f - f_ref)) / max(np.max(np.abs(f_ref)), floor))
             better = (x - ref) if row.formulation in MAXIMIZE else (ref - x)
-            if better > tol * max(abs(ref), MARGIN_FLOOR if row.formulation in MAXIMIZE
-                                  else 0.0):
+            if better > tol * max(abs(ref), floor if row.formulation in MAXIMIZE else 0.0):
                 verdict.append("infeasible-side")
             elif gap <= tol and not fgap > tol**0.5:
                 verdict.append("pass")

@@ -190,15 +190,16 @@ def _sections(suite: suites.Suite, wanted: list[str] | None,
 
 
 def instance_meta(name: str, grasp: Grasp, user: bool = False) -> dict:
-    """The row columns of an instance: hash, family, base, size, models, ratio, label
-    (``user``: a user file's instance, family ``user``)."""
+    """The row columns of an instance: hash, family, base, size, models, force scale,
+    ratio, label (``user``: a user file's instance, family ``user``)."""
     from gfobench.problems import families, load_ratio
 
     if user:
         return {"instance": name, "instance_hash": grasp.content_hash,
                 "family": USER_FAMILY, "base": name, "n_contacts": grasp.n_contacts,
-                "models": ";".join(sorted(grasp.model_names)), "ratio": None,
-                "label": None, "label_source": None}
+                "models": ";".join(sorted(grasp.model_names)),
+                "force_scale": grasp.force_scale, "ratio": None, "label": None,
+                "label_source": None}
     member = load_ratio.member(name) if load_ratio.is_member_name(name) else None
     base = member.base if member else name
     return {
@@ -206,7 +207,7 @@ def instance_meta(name: str, grasp: Grasp, user: bool = False) -> dict:
         "family": (families.parse_member_name(base)[0] if families.is_member_name(base)
                    else BUILTIN_FAMILY),
         "base": base, "n_contacts": grasp.n_contacts,
-        "models": ";".join(sorted(grasp.model_names)),
+        "models": ";".join(sorted(grasp.model_names)), "force_scale": grasp.force_scale,
         "ratio": member.ratio if member else None,
         "label": member.label if member else None,
         "label_source": "construction" if member else None,

@@ -145,8 +145,7 @@ def lp_dual_bound(grasp: Grasp, C: sp.spmatrix, g: np.ndarray, nu: np.ndarray,
 
 
 def _active(values: np.ndarray, grasp: Grasp, tol: float) -> np.ndarray:
-    scale = max(1.0, float(np.max(np.abs(grasp.fmax))))
-    return np.flatnonzero(values >= -tol * scale)
+    return np.flatnonzero(values >= -tol * grasp.force_scale)
 
 
 def qp_multipliers(grasp: Grasp, C: sp.spmatrix, g: np.ndarray, t: np.ndarray,

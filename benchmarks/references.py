@@ -16,7 +16,8 @@ checker, :mod:`gfobench.problems.check`, or for the pyramids by
   duals give multipliers (u, λ) whose bound
   (:func:`gfobench.problems.check.margin_upper_bound`) is ≥ s*; the reference is the
   checker's margin of the better forces and it is certified when the gap between the
-  two is ≤ :data:`CERTIFY_TOL` · max(s, 1e-6 N).
+  two is ≤ :data:`CERTIFY_TOL` · max(s, floor), the floor
+  :func:`~gfobench.benchmarks.store.frames.margin_floor` of the grasp's force scale.
 - ``pyramid-lp`` (HiGHS, Clarabel) and ``pyramid-qp`` (quadprog's dual active set,
   DAQP), both on the default ``inner`` rows with m = 8 (:data:`PYRAMID_FACETS`): the two
   answers must agree, and the better one is certified by a Lagrange duality gap that our
@@ -24,7 +25,7 @@ checker, :mod:`gfobench.problems.check`, or for the pyramids by
   multipliers (ν, μ ≥ 0) are fitted to the reference forces by bounded least squares on
   the active rows, whoever produced them, and give d(ν, μ) ≤ ½‖t*‖² (QP) or U ≥ s* (LP,
   with the rows' own bound on every contact force); certified when the relative gap
-  |½‖t‖² − d| / ½‖t‖² or |U − s| / max(s, 1e-6 N) is ≤ :data:`CERTIFY_TOL`.
+  |½‖t‖² − d| / ½‖t‖² or |U − s| / max(s, floor) is ≤ :data:`CERTIFY_TOL`.
 - the exact-cone objectives (:data:`CONIC_OBJECTIVES`): the first method is Clarabel on
   the formulation's own conic problem (:func:`_conic_certified`, :data:`POLISHED`), the
   second the first of :data:`METHODS` to reach a conclusion (its forces judged at
@@ -199,13 +200,14 @@ def _margin_certified(grasp: Grasp, fallback: np.ndarray) -> tuple[np.ndarray, f
     best = (fallback, float(check(grasp, fallback, tol=SETTINGS).min_margin), float("inf"))
     if not grasp.equilibrium.in_range:
         return best
-    for tol, scale in itertools.product(CLARABEL_TOLS, (1.0, float(np.max(grasp.fmax)))):
+    for tol, scale in itertools.product(CLARABEL_TOLS, (1.0, grasp.force_scale)):
         t, multipliers, conic = _margin_clarabel(grasp, tol, scale)
         if t is None or not check(grasp, t, tol=SETTINGS).passed:
             continue
         value = float(check(grasp, t, tol=SETTINGS).min_margin)
         upper = min(margin_upper_bound(grasp, multipliers), conic)
-        if relative_gap(upper, value, "margin") < relative_gap(best[2], best[1], "margin"):
+        if relative_gap(upper, value, "margin", grasp.force_scale) < relative_gap(
+                best[2], best[1], "margin", grasp.force_scale):
             best = (t, value, upper)
     return best
 
@@ -249,7 +251,7 @@ def _conic_certified(grasp: Grasp, formulation: str):
         return None
     best = None
     P, q, data = _conic_problem(grasp, formulation)
-    for tol, scale in itertools.product(OBJECTIVE_TOLS, (1.0, float(np.max(grasp.fmax)))):
+    for tol, scale in itertools.product(OBJECTIVE_TOLS, (1.0, grasp.force_scale)):
         # the bound holds for any (x, z): "almost" solves count too
         solved = _clarabel(P, q, data, tol, ("Solved", "AlmostSolved"), scale)
         if solved is None or not check(grasp, solved[0][: data.n_t], tol=SETTINGS).passed:
@@ -257,8 +259,8 @@ def _conic_certified(grasp: Grasp, formulation: str):
         t = solved[0][: data.n_t]
         value = objective_value(formulation, grasp, t)
         lower = dual_lower_bound(grasp, data, P, q, solved[0], solved[1])
-        if best is None or relative_gap(lower, value, formulation) < relative_gap(
-                best[2], best[1], formulation):
+        if best is None or relative_gap(lower, value, formulation, grasp.force_scale) < \
+                relative_gap(best[2], best[1], formulation, grasp.force_scale):
             best = (t, value, lower)
     if best is None and _clarabel(P, q, data, OBJECTIVE_TOLS[-1],
                                   ("PrimalInfeasible",)) is not None:
@@ -338,7 +340,8 @@ def reference(grasp: Grasp, formulation: str, time_limit: float | None = None) -
         return _row(grasp, formulation, "uncertain", methods=described,
                     reason="the methods do not both give checker-passing optima")
     a, b = (float(r.objective) for r in passing.values())
-    gap = relative_gap(a, b, formulation)
+    force_scale = grasp.force_scale
+    gap = relative_gap(a, b, formulation, force_scale)
     best = (max if formulation in MAXIMIZE else min)(passing.values(),
                                                       key=lambda r: float(r.objective))
     if formulation == "barrier":  # both polished; the one with the smaller proven gap
@@ -348,20 +351,21 @@ def reference(grasp: Grasp, formulation: str, time_limit: float | None = None) -
         t, value, proven = polished[k], bounds[k].value, bounds[k].bound / bounds[k].value
     elif formulation == "margin":
         t, value, upper = _margin_certified(grasp, best.forces)
-        proven = relative_gap(upper, value, formulation)
+        proven = relative_gap(upper, value, formulation, force_scale)
     elif certified is not None:
         t, value, lower = certified
-        proven = relative_gap(lower, value, formulation)
+        proven = relative_gap(lower, value, formulation, force_scale)
     elif formulation == "lmi-logdet":  # both starts polished on the log-det cost
         polished = [polish(grasp, r.forces, terms=log_det_terms) for r in passing.values()]
         bounds = [convexity_bound(grasp, p, *log_det_terms(grasp, p)) for p in polished]
-        gap = relative_gap(bounds[0].value, bounds[1].value, formulation)
+        gap = relative_gap(bounds[0].value, bounds[1].value, formulation, force_scale)
         k = int(np.argmin([b.bound for b in bounds]))
         t, value = polished[k], bounds[k].value
         proven = bounds[k].bound / abs(value)
     else:  # the pyramids: a Lagrange bound from multipliers fitted to the forces
         t, value = best.forces, float(best.objective)
-        proven = relative_gap(pyramid_bound(grasp, formulation, t, value), value, formulation)
+        proven = relative_gap(pyramid_bound(grasp, formulation, t, value), value, formulation,
+                              force_scale)
     status, reason = "certified", ""
     if gap > METHODS_TOL:
         status, reason = "uncertain", f"the methods differ by {gap:.2g} (> {METHODS_TOL:g})"

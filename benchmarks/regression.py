@@ -179,8 +179,8 @@ def _objective_move(row: dict, fragile: dict | None) -> list[str] | None:
     if pd.isna(a) or pd.isna(b):
         return None if pd.isna(a) and pd.isna(b) else ["objective", _text(a), _text(b),
                                                         "regression"]
-    if relative_gap(float(b), float(a), row["formulation_baseline"]) <= objective_tol(
-            row["settings"]):
+    if relative_gap(float(b), float(a), row["formulation_baseline"],
+                    row["force_scale_run"]) <= objective_tol(row["settings"]):
         return None
     kind = "fragile" if fragile is not None and _inside(b, fragile, row) else "regression"
     return ["objective", _text(a), _text(b), kind]

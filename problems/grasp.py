@@ -362,6 +362,14 @@ class Grasp:
         """Row scaling (6,): ones for forces, 1/L for torques."""
         return equilibrium.wrench_scale(self.length)
 
+    @cached_property
+    def force_scale(self) -> float:
+        """The grasp's force scale [N]: its largest fmax. What is judged in newtons and
+        not per contact (a margin s*, a gap between margins, the size of a force vector)
+        is relative to it, so that the same grasp in other force units is judged the same
+        (the checker's own tolerances are per contact, relative to each fmax_i)."""
+        return float(np.max(self.fmax))
+
     @property
     def G_scaled(self) -> np.ndarray:
         """G with its torque rows divided by L."""

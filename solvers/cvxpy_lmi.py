@@ -86,7 +86,7 @@ def build_lmi_model(grasp: Grasp, margin: str | None, logdet: bool) -> CvxpyMode
     start = time.perf_counter()
     data = conic_constraints(grasp, margin=margin)
     row_scale = np.ones(len(data.b))
-    row_scale[data.eq_rows :] = 1.0 / float(np.max(grasp.fmax))
+    row_scale[data.eq_rows :] = 1.0 / grasp.force_scale
     data = replace(data, A=(sp.diags(row_scale) @ data.A).tocsc(), b=row_scale * data.b)
     A = data.A.tocsr()
     x = cp.Variable(data.n_var)

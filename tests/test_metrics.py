@@ -160,6 +160,48 @@ def test_the_tolerance_is_relative_whatever_the_scale(objective, settings, verdi
     assert out["tolerance"].tolist() == [metrics.OBJECTIVE_TOL[settings]]
 
 
+def scaled_case(k: float) -> pd.DataFrame:
+    """Margins near zero and pyramid-QP forces of one grasp whose forces are all k times
+    those of a grasp with fmax 10 N, judged against k times its references."""
+    F = 10.0 * k
+    df = results(
+        {"solver": "margin:clarabel", "objective": (2e-7 - 5e-13) * k, "force_scale": F},
+        {"solver": "margin:scs", "objective": (2e-7 - 2e-12) * k, "force_scale": F},
+        {"solver": "margin:ecos", "objective": (2e-7 + 5e-12) * k, "force_scale": F},
+        {"solver": "pyramid-qp:osqp", "objective": 40.0 * k**2, "force_scale": F},
+        {"solver": "pyramid-qp:quadprog", "objective": 40.0 * k**2, "force_scale": F})
+    f = forces(("f1", "pyramid-qp:osqp", [2.0 * k, 0.0, 1.5e-3 * k]),
+               ("f1", "pyramid-qp:quadprog", [2.0 * k, 0.0, 3e-3 * k]))
+    r = refs({"formulation": "margin", "objective": 2e-7 * k},
+             {"formulation": "pyramid-qp", "objective": 40.0 * k**2,
+              "forces": f"[[{2.0 * k!r}, 0.0, 0.0]]"})
+    return metrics.agreement(df, f, r).set_index("solver")
+
+
+@pytest.mark.parametrize("k", [1e-4, 1e3])
+def test_the_same_grasp_in_other_force_units_is_judged_the_same(k):
+    """A margin's floor (1e-7 of the grasp's largest fmax) and the forces' gap are relative
+    to the grasp's force scale: every force times k moves no verdict and no gap (with
+    the floor and the forces' denominator in absolute newtons, at k = 1e-4 every margin
+    passed and at k = 1e3 the forces' gap was 1000 times smaller)."""
+    base, out = scaled_case(1.0), scaled_case(k)
+    assert base["verdict"].to_dict() == {
+        "margin:clarabel": "pass", "margin:scs": "off", "margin:ecos": "infeasible-side",
+        "pyramid-qp:osqp": "pass", "pyramid-qp:quadprog": "off"}
+    assert out["verdict"].to_dict() == base["verdict"].to_dict()
+    for column in ("objective_gap", "forces_gap"):
+        assert out[column].to_numpy(float) == pytest.approx(base[column].to_numpy(float),
+                                                            rel=1e-6, nan_ok=True)
+
+
+def test_a_row_without_a_force_scale_is_judged_as_runs_before_it_were():
+    """Results of schema 1 carry no force scale: the floor is the absolute 1e-6 N they
+    were judged by."""
+    df = results({"solver": "margin:scs", "objective": 2e-7 - 2e-12})
+    out = metrics.agreement(df, forces(), refs({"formulation": "margin", "objective": 2e-7}))
+    assert out["objective_gap"].tolist() == [pytest.approx(2e-12 / 1e-6)]
+
+
 @pytest.mark.parametrize(("force_error", "agrees"), [(3e-5, True), (9e-4, True), (2e-3, False)])
 def test_forces_agree_to_the_square_root_of_the_objective_tolerance(force_error, agrees):
     df = results({"solver": "barrier:clarabel", "objective": 1.0 + 1e-9})

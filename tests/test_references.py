@@ -76,7 +76,8 @@ def test_the_margin_bound_is_above_every_answer(name):
     for solver in ("margin:clarabel", "margin:ipopt", "margin:ecos"):
         result = get(solver).solve(grasp, "high")
         assert check(grasp, result.forces, tol="high").min_margin <= min(upper, conic)
-    assert relative_gap(upper, row["objective"], "margin") <= references.CERTIFY_TOL * 10
+    assert relative_gap(upper, row["objective"], "margin", grasp.force_scale) <= \
+        references.CERTIFY_TOL * 10
 
 
 def test_a_reference_whose_certificate_fails_is_uncertain(monkeypatch):
@@ -109,7 +110,8 @@ def test_the_required_solvers_reach_high(name):
         for solver in solvers:
             result = get(solver).solve(grasp, "high")
             assert result.status == "optimal", (solver, result.status)
-            gap = relative_gap(result.objective, row["objective"], formulation)
+            gap = relative_gap(result.objective, row["objective"], formulation,
+                               grasp.force_scale)
             assert gap <= OBJECTIVE_TOL["high"], (solver, gap)
 
 

@@ -7,6 +7,8 @@ import json
 import numpy as np
 import pandas as pd
 import pytest
+from hypothesis import assume, given
+from hypothesis import strategies as st
 
 from gfobench.benchmarks import store
 
@@ -92,6 +94,21 @@ def test_truth_label(status, objective, passed, verified, label):
     row = {"status": status, "objective": objective, "check_passed": passed,
            "certificate_verified": verified}
     assert store.truth_label(row) == label
+
+
+@given(st.floats(-6.0, 6.0), st.floats(-3e-7, 3e-7))
+def test_the_truth_label_is_the_same_in_any_force_unit(log_k, relative):
+    """A margin s* is borderline when |s*| ≤ 1e-7 times its grasp's largest fmax
+    (``force_scale``): the same grasp in other force units (every force times k) gets the
+    same label."""
+    assume(abs(abs(relative) - store.MARGIN_FLOOR) > 1e-12)  # not at the floor's rounding
+    k = 10.0 ** log_k
+    row = {"status": "optimal", "check_passed": True, "certificate_verified": False}
+    label = store.truth_label({**row, "objective": relative * 10.0, "force_scale": 10.0})
+    scaled = store.truth_label({**row, "objective": relative * 10.0 * k,
+                                "force_scale": 10.0 * k})
+    assert scaled == label
+    assert label == ("borderline" if abs(relative) <= store.MARGIN_FLOOR else "feasible")
 
 
 def test_tables_fill_labels_from_truth_and_expand_forces():

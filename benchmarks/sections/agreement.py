@@ -10,6 +10,7 @@ from gfobench.report import Panel, Paragraph, Plot, Table, Trace
 from gfobench.solvers.formulations import FORMULATIONS
 
 from .. import metrics
+from ..store import MARGIN_FLOOR
 from .base import Body, RunTables
 
 #: the gaps drawn on log axes are clipped from below at this value (a gap of 0 included)
@@ -48,8 +49,9 @@ def body(run: RunTables) -> Body:
                 "Each first cold solve against the certified reference of its instance and "
                 "formulation (solved apart at high by two methods and certified by the "
                 "checker; docs/report.md). Gaps are relative, |x − x_ref| / |x_ref| (margins "
-                f"relative to at least {metrics.MARGIN_FLOOR:g} N); tolerance per settings: "
-                f"{tolerances}; forces (barrier, pyramid-qp) on its square root. An "
+                f"relative to at least {MARGIN_FLOOR:g}·F, F the grasp's largest fmax); "
+                f"tolerance per settings: {tolerances}; forces (barrier, pyramid-qp), "
+                "max |f − f_ref| / ‖f_ref‖∞, on its square root. An "
                 "objective better than the reference by more than the tolerance is "
                 "infeasible-side: it bent a constraint. Required solvers must pass; the "
                 "others are measured and reported."

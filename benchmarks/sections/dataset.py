@@ -14,6 +14,7 @@ from gfobench.report import Paragraph, Table
 
 from .. import metrics
 from ..datasets import USER_FAMILY
+from ..store import MARGIN_FLOOR
 from .base import Body, RunTables
 
 #: what a cell says for a solver that does not support the instance's contact models
@@ -58,9 +59,10 @@ def body(run: RunTables) -> Body:
         (
             Paragraph(
                 "Each user instance is identified by its name and the hash of its content; "
-                "its ground truth is the margin solve's (s* > 1e-6 N feasible, < −1e-6 N "
-                "infeasible, else borderline). A solver that does not support a grasp's "
-                f"contact models shows '{NOT_RUN}'."
+                "its ground truth is the margin solve's (with F its largest fmax: s* > "
+                f"{MARGIN_FLOOR:g}·F feasible, < −{MARGIN_FLOOR:g}·F infeasible, else "
+                "borderline). A solver that does not support a grasp's contact models "
+                f"shows '{NOT_RUN}'."
             ),
             Table("dataset", "Every user instance", table,
                   "truth_objective: s* [N]; solver columns: the first cold solve's verdict."),

@@ -9,6 +9,7 @@ import pandas as pd
 from gfobench.report import Panel, Paragraph, Plot, Table, Trace
 
 from .. import metrics
+from ..store import MARGIN_FLOOR
 from .base import Body, RunTables, formulation_order
 
 #: the paper's procedure and its phase-I variant, set side by side
@@ -88,8 +89,9 @@ def body(run: RunTables) -> Body:
         (
             Paragraph(
                 "Ground truth: load-ratio members by construction (r < 1 feasible, r > 1 "
-                "infeasible), other instances by margin:clarabel at default (|s*| ≤ 1e-6 "
-                "borderline, scored apart). Infeasibility with a certificate the checker "
+                "infeasible), other instances by margin:clarabel at default (|s*| ≤ "
+                f"{MARGIN_FLOOR:g}·F borderline, F the grasp's largest fmax, scored apart). "
+                "Infeasibility with a certificate the checker "
                 "verified is counted apart from infeasibility merely claimed."
                 + ("" if infeasible else " This run has no infeasible instance.")
             ),

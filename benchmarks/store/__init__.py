@@ -27,8 +27,9 @@ from .files import (
 )
 from .frames import (
     ADDED_COLUMNS,
-    BORDERLINE_MARGIN,
     FORCES_COLUMNS,
+    LEGACY_FORCE_SCALE,
+    MARGIN_FLOOR,
     REFERENCES_COLUMNS,
     RESULTS_COLUMNS,
     RESULTS_SCHEMA,
@@ -38,6 +39,7 @@ from .frames import (
     finite_or_none,
     frame,
     json_safe,
+    margin_floor,
     series_frame,
     tables,
     truth_label,
@@ -63,7 +65,8 @@ from .stored import (
 
 __all__ = [
     "ADDED_COLUMNS",
-    "BORDERLINE_MARGIN",
+    "LEGACY_FORCE_SCALE",
+    "MARGIN_FLOOR",
     "DAMAGED",
     "FORCES_COLUMNS",
     "JOURNAL",
@@ -92,6 +95,7 @@ __all__ = [
     "frame",
     "json_safe",
     "load_run",
+    "margin_floor",
     "open_run_dir",
     "parse_records",
     "read_run_json",

@@ -9,15 +9,16 @@ from collections.abc import Iterable
 import numpy as np
 import pandas as pd
 
-#: version of the table columns below; bumped on any change
-RESULTS_SCHEMA = 1
+#: version of the table columns below; bumped on any change (2: ``force_scale``)
+RESULTS_SCHEMA = 2
 
 #: results (and truth) columns → pandas dtype
 RESULTS_COLUMNS: dict[str, str] = {
     "run_id": "string", "unit": "string", "instance": "string", "instance_hash": "string",
     "family": "string", "base": "string", "n_contacts": "Int64", "models": "string",
     "sections": "string", "label": "string", "label_source": "string",
-    "truth_objective": "Float64", "ratio": "Float64", "solver": "string",
+    "truth_objective": "Float64", "ratio": "Float64", "force_scale": "Float64",
+    "solver": "string",
     "formulation": "string", "backend": "string", "options": "string", "settings": "string",
     "repeat": "Int64",
     "warm": "boolean", "status": "string", "objective": "Float64", "iterations": "Float64",
@@ -41,7 +42,7 @@ TRACKING_COLUMNS: dict[str, str] = {
     "zeta": "Float64",
 }
 #: columns a table written before they existed lacks; read as missing values
-ADDED_COLUMNS = frozenset({"options"})
+ADDED_COLUMNS = frozenset({"options", "force_scale"})
 #: the certified references (gfobench.benchmarks.references): one row per instance ×
 #: formulation; ``forces`` is the reference's contact forces as JSON, ``bound`` its proven
 #: relative gap
@@ -53,8 +54,22 @@ REFERENCES_COLUMNS: dict[str, str] = {
 }
 TABLES = {"results": RESULTS_COLUMNS, "forces": FORCES_COLUMNS, "truth": RESULTS_COLUMNS,
           "tracking": TRACKING_COLUMNS, "references": REFERENCES_COLUMNS}
-#: |s*| at or below which the truth solve calls an instance borderline [N]
-BORDERLINE_MARGIN = 1e-6
+#: a margin s* [N] is borderline at or below MARGIN_FLOOR times its grasp's force scale
+#: (:attr:`gfobench.problems.Grasp.force_scale`, the largest fmax): the checker's default
+#: tolerance, within which forces that bend a limit still pass; margins' relative gaps are
+#: relative to at least the same (:func:`margin_floor`)
+MARGIN_FLOOR = 1e-7
+#: the force scale [N] of a row stored before rows carried one (results schema 1): 10 N,
+#: at which :func:`margin_floor` is the absolute 1e-6 N those runs were judged by
+LEGACY_FORCE_SCALE = 10.0
+
+
+def margin_floor(force_scale) -> float:
+    """MARGIN_FLOOR · ``force_scale`` [N] (a row's ``force_scale``; None or NaN, a row of
+    results schema 1: :data:`LEGACY_FORCE_SCALE`): the least |s*| a margin's relative
+    gap is taken against, and the |s*| at or below which an instance is borderline."""
+    known = force_scale is not None and not pd.isna(force_scale)
+    return MARGIN_FLOOR * (float(force_scale) if known else LEGACY_FORCE_SCALE)
 
 
 def finite_or_none(value):
@@ -121,7 +136,7 @@ def frame(rows: Iterable[dict] | pd.DataFrame, columns: dict[str, str]) -> pd.Da
 def truth_label(row: dict) -> str:
     """The ground-truth label a truth solve's row gives (``docs/runs.md``)."""
     s = row.get("objective")
-    if s is not None and abs(s) <= BORDERLINE_MARGIN:
+    if s is not None and abs(s) <= margin_floor(row.get("force_scale")):
         return "borderline"
     if row["status"] == "optimal" and row.get("check_passed"):
         return "feasible"

@@ -362,7 +362,7 @@ class _Procedure:
             slope = np.maximum(slope, np.abs(dt[free]))
             shift = np.maximum(shift, np.abs(t_xi[free] - y_hat))
             lowest = xi
-        scale = float(np.max(self.grasp.fmax))
+        scale = self.grasp.force_scale
         delta = np.maximum(s.safety * np.maximum(kappa * slope, shift), BOX_FLOOR * scale)
         threshold = max(1e-6, 10.0 * SETTINGS_TOL[self.settings]) * scale
         proved, margin, k = self.box_margin(t, y_hat, delta, threshold, self.left())
@@ -401,7 +401,7 @@ class _Procedure:
         free = self.free
         box = phase1_kernels.make_box(free, y_hat - delta, y_hat + delta,
                                       self.geo[kernels.GEO_OFFSETS])
-        gap_tol = BORDER_GAP * float(np.max(self.grasp.fmax))
+        gap_tol = BORDER_GAP * self.grasp.force_scale
         status, margin, _, steps, _ = phase1_kernels.phase1(t.copy(), self.geo, self.GrT, self.wr,
                                                 self.solver.max_iterations, gap_tol, box,
                                                 threshold)
@@ -459,7 +459,7 @@ class BarrierNewtonPhase1(BarrierNewton):
                               certificate=_zero_force_certificate(g, zero, t, GrT, T),
                               solve_time_s=time.perf_counter() - start,
                               info=info | {"reason": FAILURES[kernels.ZERO_FORCE]})
-            gap_tol = BORDER_GAP * float(np.max(g.fmax))
+            gap_tol = BORDER_GAP * g.force_scale
             status, s, tau, steps, nu = phase1_kernels.phase1(t, geo, GrT, wr, self.max_iterations,
                                                   gap_tol, _NO_BOX, 0.0)
             info |= {"phase1_margin": s,
