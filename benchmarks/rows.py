@@ -61,7 +61,8 @@ class ResultRow:
         from .store import finite_or_none
 
         has_forces = result.forces is not None
-        message = result.info.get("message") or result.info.get("raw_status") or ""
+        info = result.info
+        message = info.get("message") or info.get("raw_status") or info.get("reason") or ""
         return cls(
             repeat=repeat, warm=warm, status=result.status,
             objective=finite_or_none(result.objective),

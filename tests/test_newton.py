@@ -10,6 +10,7 @@ import os
 import subprocess
 import sys
 from functools import cache
+from pathlib import Path
 
 import model_helpers
 import numpy as np
@@ -23,6 +24,7 @@ from gfobench.problems.check import check
 from gfobench.problems.contacts import HARD
 from gfobench.problems.cost import phi_at
 from gfobench.problems.grasp import RECORD_FIELDS
+from gfobench.problems.io import load
 from gfobench.solvers import get
 from gfobench.solvers.newton import kernels, layout_kernels
 from gfobench.solvers.newton.solver import cost_in_y
@@ -229,6 +231,46 @@ def test_the_limit_load_is_left_undecided():
     assert get("barrier:newton-phase1").solve(grasp).status in ("failed", "optimal")
 
 
+#: grasps whose force limits span 1e3 to 2e4 (fmax / min fmin), from an outside audit, on
+#: which barrier:newton's Newton systems of V_κ failed (singular)
+WIDE = sorted((Path(__file__).parent / "data" / "wide").glob("*.json"))
+
+
+@pytest.mark.parametrize("path", WIDE, ids=[p.stem for p in WIDE])
+def test_grasps_with_wide_force_ranges_are_decided(path):
+    """The verdict is the oracle's margin's sign, proved (checker-passing forces or a
+    verified certificate). The infeasible ones are decided by phase I once the Newton
+    system of V_κ at small κ fails (the violated pieces' curvature 3/κ⁴ beside the
+    rest is beyond double precision): info["fallback"] and the message say so."""
+    grasp = load(path)
+    result = get("barrier:newton").solve(grasp)
+    report = check(grasp, result.forces, result.certificate)
+    if oracle.margin(grasp) > 0.0:
+        assert result.status == "optimal" and report.passed, result.info
+    else:
+        assert result.status == "infeasible" and report.certificate_verified, result.info
+        if "fallback" in result.info:
+            assert result.info["message"].startswith("phase I's verdict after V_κ at κ = ")
+
+
+def test_a_wide_force_range_reaches_the_rounding_floor_without_phase_i():
+    """fmax / min fmin ≈ 2e4: the decrement falls 1.1e-7 V → −3e-9 V, noise above NEAR·V
+    after a full step that already squared it below the stopping rule; that is the
+    rounding floor, not a singular system, for V_κ (barrier:newton) and V_0 (phase1)."""
+    grasp = load(Path(__file__).parent / "data" / "wide" / "feasible-frictionless-n22.json")
+    for solver_id in ("barrier:newton[fallback=false]", "barrier:newton-phase1"):
+        result = get(solver_id).solve(grasp)
+        assert result.status == "optimal", (solver_id, result.info)
+        assert check(grasp, result.forces).passed
+
+
+def test_without_the_fallback_a_failed_newton_system_is_a_failed_result():
+    grasp = load(Path(__file__).parent / "data" / "wide" / "infeasible-hard-n6.json")
+    result = get("barrier:newton[fallback=false]").solve(grasp)
+    assert result.status == "failed" and result.info["reason"] == "singular Newton system"
+    assert "fallback" not in result.info
+
+
 @pytest.mark.parametrize("solver_id", SOLVERS)
 def test_wrench_outside_range_is_infeasible_at_once(solver_id):
     grasp = TWODISK_REST.with_wrench((0, 0, 0, 0.1, 0, 0), "torque about the contact line")
@@ -340,7 +382,8 @@ def test_options_and_warm_start_are_recorded():
     solver = get("barrier:newton", m=4.0, max_reductions=2)
     cold, warm = solver.solve(grasp), solver.solve(grasp, warm_start=rest)
     assert cold.info["options"] == {"kappa_rel": 1e-2, "m": 4.0, "max_reductions": 2,
-                                    "max_iterations": 200, "safety": 10.0}
+                                    "max_iterations": 200, "safety": 10.0,
+                                    "fallback": True}
     assert cold.info["settings"] == "default"
     assert (cold.info["warm_start"], warm.info["warm_start"]) == (False, True)
     # two answers of the stopping rule from different starts (the warm one through the
@@ -460,7 +503,8 @@ def test_solve_command_reports_the_oracle_optimum(tmp_path):
     info = record["info"]
     assert info["settings"] == "high" and info["warm_start"] is False
     assert info["options"] == {"kappa_rel": 0.01, "m": 10.0, "max_reductions": 4,
-                               "max_iterations": 200, "safety": 10.0}
+                               "max_iterations": 200, "safety": 10.0,
+                               "fallback": True}
     assert info["kappa"] == pytest.approx(0.01 * float(np.min(grasp.fmin)))
     assert info["proposition"] == 2 and info["reductions"] == 0
 

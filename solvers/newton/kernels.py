@@ -183,7 +183,9 @@ def minimize(t, kappa, eps, max_iter, geo, GrT, wr, dk, scr, work):
     last full step. Far out (λ² > EXPAND·V) the line search also tries longer steps.
     Below λ² ≤ NEAR·V full steps are taken without a line search; a decrement that stops
     shrinking there, a full step that makes V worse beyond rounding there, or a negative
-    decrement (no descent direction left) is the rounding floor. A step is accepted only
+    decrement (no descent direction left) is the rounding floor, as is a negative one no
+    larger than a full step's just taken that left less than the rule; any other negative
+    decrement is SINGULAR. A step is accepted only
     when it lowers V. The step is :func:`null_space_step` when dim ker G ≤ rank G (small
     grasps such as the two-disk hand, m ≤ 12), else the Schur-complement :func:`kkt_step`:
     ``dk`` is :func:`null_basis`'s answer, dim ker G with its basis in work[W_BASIS], or
@@ -203,6 +205,8 @@ def minimize(t, kappa, eps, max_iter, geo, GrT, wr, dk, scr, work):
     if not np.isfinite(V):
         return BAD_START, V, 0
     lam2_prev = np.inf
+    # λ² of the last step when it was a full one (α = 1), else +∞
+    lam2_full = np.inf
     for step in range(max_iter):
         if dk >= 0:
             ok, lam2 = null_space_step(g, Hb, A, dk, geo, work)
@@ -211,8 +215,13 @@ def minimize(t, kappa, eps, max_iter, geo, GrT, wr, dk, scr, work):
         if not ok:
             return SINGULAR, V, step
         if lam2 < 0.0:
-            # no descent left: the rounding floor when λ² is noise beside V
-            return (CONVERGED if -lam2 <= NEAR * V else SINGULAR), V, step
+            # no descent left: the rounding floor when λ² is noise beside V, or beside the
+            # decrement of a full step just taken that left less than the rule's: a full
+            # Newton step squares λ²/V, and (λ²_full/V)² ≤ 2·eps. Wide force ranges put the
+            # floor above NEAR·V (fmax/fmin ≈ 2e4: λ²/V 1.1e-7, then −3e-9)
+            floor = -lam2 <= NEAR * V or (
+                -lam2 <= lam2_full and (lam2_full / V) ** 2 <= 2.0 * eps)
+            return (CONVERGED if floor else SINGULAR), V, step
         final = lam2 <= 2.0 * eps * V
         # below λ² ≤ NEAR·V the full step, kept when it does not make V worse beyond
         # rounding; else Armijo's rule, from α = 1 or the expanded α
@@ -260,6 +269,7 @@ def minimize(t, kappa, eps, max_iter, geo, GrT, wr, dk, scr, work):
         if near and (final or lam2 >= lam2_prev):
             return CONVERGED, V, step + 1
         lam2_prev = lam2
+        lam2_full = lam2 if alpha == 1.0 else np.inf
     return ITERATION_LIMIT, V, max_iter
 
 

@@ -45,6 +45,10 @@ is ``infeasible`` at once, with the certificate ``(u_out, λ = 0)``.
    violated pieces dominate), otherwise the verdict stands without one.
 4. Otherwise κ ← κ/m (m = 10) and back to 1, at most ``max_reductions`` (4) times; then
    ``failed`` with ``info["reason"] = "undetermined"``.
+5. Where a Newton system of V_κ fails (:data:`FALLBACK_REASONS`: on infeasible grasps
+   whose force limits span 1e3 and more the violated pieces' curvature 3/κ⁴ beside the
+   rest is beyond double precision), the verdict is phase I's (``barrier:newton-phase1``,
+   below), ``info["fallback"]`` saying so; option ``fallback=false`` keeps the failure.
 
 ``barrier:newton-phase1`` — feasibility first: the margin problem max s s.t.
 σ_ij(t) + s ≤ 0, G t + w = 0 by a log-barrier path-following method on (t, s) with the
@@ -101,6 +105,11 @@ FAILURES = {
     kernels.LINE_SEARCH: "line search failed",
     kernels.ITERATION_LIMIT: "iteration limit",
 }
+#: the failures after which ``barrier:newton`` takes phase I's answer (option ``fallback``):
+#: a Newton system of V_κ too ill-conditioned to give a descent direction, as on grasps
+#: whose force limits span 1e3 and more, where the violated pieces' curvature 3/κ⁴ beside
+#: the rest is beyond double precision
+FALLBACK_REASONS = (FAILURES[kernels.SINGULAR], FAILURES[kernels.LINE_SEARCH])
 _NO_WARM = np.empty(0)
 #: the facts of the method's own backend: the numba kernels, held to agreement; the
 #: accuracy levels map onto :data:`SETTINGS_EPS` here
@@ -163,6 +172,8 @@ class BarrierNewton(Solver):
         Option("max_iterations", int, 200, "Newton steps per minimization", minimum=1),
         Option("safety", float, SAFETY, "the Δk safety factor of Proposition 3's box",
                minimum=1.0),
+        Option("fallback", bool, True, "decide by phase I (barrier:newton-phase1's answer) "
+               "where a Newton system of V_κ fails (singular, line search)"),
     )
 
     def __init__(self, **options):
@@ -173,6 +184,7 @@ class BarrierNewton(Solver):
         self.max_reductions = self.options["max_reductions"]
         self.max_iterations = int(self.options["max_iterations"])
         self.safety = self.options["safety"]
+        self.fallback = self.options["fallback"]
 
     @classmethod
     def backend_version(cls, **options) -> str | None:
@@ -241,12 +253,89 @@ class BarrierNewton(Solver):
         if code == kernels.OUTSIDE_RANGE:
             return self._outside_range(grasp, start, warm_start)
         if code == kernels.NOT_IN_OMEGA:
-            return _Procedure(self, grasp, settings, time_limit, start).run(t, kappa, steps,
-                                                                         warm_start)
-        return Result(self.id, grasp.name, "failed", iterations=steps,
-                      solve_time_s=time.perf_counter() - start,
-                      info={"reason": FAILURES[code], "kappa": kappa,
-                            "warm_start": warm_start is not None})
+            result = _Procedure(self, grasp, settings, time_limit, start).run(t, kappa, steps,
+                                                                           warm_start)
+        else:
+            result = Result(self.id, grasp.name, "failed", iterations=steps,
+                            solve_time_s=time.perf_counter() - start,
+                            info={"reason": FAILURES[code], "kappa": kappa,
+                                  "warm_start": warm_start is not None})
+        if self.fallback and result.status == "failed" and \
+                result.info.get("reason") in FALLBACK_REASONS:
+            return self._fall_back(grasp, settings, time_limit, start, result)
+        return result
+
+    def _fall_back(self, grasp: Grasp, settings: str, time_limit: float | None,
+                   start: float, failed: Result) -> Result:
+        """Phase I's answer (:meth:`_phase1`, from its own start) where the procedure
+        ``failed`` for a reason of :data:`FALLBACK_REASONS`, with the steps of both;
+        ``info["fallback"]`` (and ``message``) says so."""
+        left = None if time_limit is None else time_limit - (time.perf_counter() - start)
+        if left is not None and left <= 0.0:
+            return failed
+        result = self._phase1(grasp, settings, None, left, start)
+        result.iterations = (result.iterations or 0) + (failed.iterations or 0)
+        note = (f"phase I's verdict after V_κ at κ = {failed.info['kappa']:.3g} N: "
+                f"{failed.info['reason']}")
+        result.info |= {"fallback": note, "message": note}
+        return result
+
+    def _phase1(self, grasp: Grasp, settings: str, warm_start: np.ndarray | None,
+                time_limit: float | None, start: float) -> Result:
+        """``barrier:newton-phase1``'s procedure (module docstring): the margin problem by
+        phase I from ``warm_start`` (when strictly interior) or its own start, then argmin
+        V_0 from the interior point; ``start`` is the solve's ``time.perf_counter()``."""
+        eps = SETTINGS_EPS[settings]
+        warm = _warm(grasp, warm_start)
+        g = grasp
+        geo, GrT, wr, T, residual, u, D = kernels.solver_problem(g.record, g.models)
+        if residual > equilibrium.RANGE_TOL:
+            return self._outside_range(grasp, start, warm_start)
+        info = {"warm_start": warm_start is not None}
+        t = None
+        if warm.size:
+            t = warm.copy()
+            kernels.rescale(t, D, True)
+            kernels.project(t, GrT, wr, np.empty(GrT.shape[1]))
+            if not kernels.max_sigma(t, geo, kernels.make_scratch()) < 0.0:
+                t = None
+        steps = 0
+        if t is None:
+            t, zero = kernels.start_point(geo, GrT, wr)
+            if zero >= 0:
+                return Result(self.id, g.name, "infeasible", iterations=0,
+                              certificate=_zero_force_certificate(g, zero, t, GrT, T),
+                              solve_time_s=time.perf_counter() - start,
+                              info=info | {"reason": FAILURES[kernels.ZERO_FORCE]})
+            gap_tol = BORDER_GAP * g.force_scale
+            status, s, tau, steps, nu = phase1_kernels.phase1(t, geo, GrT, wr, self.max_iterations,
+                                                  gap_tol, _NO_BOX, 0.0)
+            info |= {"phase1_margin": s,
+                     "phase1_gap": phase1_kernels.barrier_parameter(g.models) / tau}
+            if status == kernels.INFEASIBLE:
+                lam = phase1_kernels.phase1_duals(t, s, tau, geo)
+                total = float(np.nansum(lam))
+                certificate = Certificate(u=(T @ nu) / (tau * total), lam=lam / total)
+                return Result(self.id, g.name, "infeasible", certificate=certificate,
+                              iterations=steps, solve_time_s=time.perf_counter() - start,
+                              info=info)
+            if status != kernels.FEASIBLE:
+                reason = "borderline" if status == kernels.STATUS_BORDERLINE else FAILURES[status]
+                return Result(self.id, g.name, "failed", iterations=steps,
+                              solve_time_s=time.perf_counter() - start,
+                              info=info | {"reason": reason})
+            if time_limit is not None and time.perf_counter() - start > time_limit:
+                return Result(self.id, g.name, "timeout", iterations=steps,
+                              solve_time_s=time.perf_counter() - start, info=info)
+        status, V, k, worst = kernels.minimize_from(t, 0.0, eps, self.max_iterations, geo, GrT, wr)
+        steps += k
+        if status != kernels.CONVERGED or not worst < 0.0:
+            return Result(self.id, g.name, "failed", iterations=steps,
+                          solve_time_s=time.perf_counter() - start,
+                          info=info | {"reason": FAILURES.get(status, "left the interior")})
+        kernels.rescale(t, D, False)
+        return Result(self.id, g.name, "optimal", forces=t, objective=V, iterations=steps,
+                      solve_time_s=time.perf_counter() - start, info=info)
 
     def _outside_range(self, grasp: Grasp, start: float, warm_start) -> Result:
         """w ∉ range(G): infeasible at once, with the λ = 0 certificate."""
@@ -436,58 +525,7 @@ class BarrierNewtonPhase1(BarrierNewton):
 
     def _solve(self, grasp: Grasp, settings: str, warm_start: np.ndarray | None,
                time_limit: float | None) -> Result:
-        start = time.perf_counter()
-        eps = SETTINGS_EPS[settings]
-        warm = _warm(grasp, warm_start)
-        g = grasp
-        geo, GrT, wr, T, residual, u, D = kernels.solver_problem(g.record, g.models)
-        if residual > equilibrium.RANGE_TOL:
-            return self._outside_range(grasp, start, warm_start)
-        info = {"warm_start": warm_start is not None}
-        t = None
-        if warm.size:
-            t = warm.copy()
-            kernels.rescale(t, D, True)
-            kernels.project(t, GrT, wr, np.empty(GrT.shape[1]))
-            if not kernels.max_sigma(t, geo, kernels.make_scratch()) < 0.0:
-                t = None
-        steps = 0
-        if t is None:
-            t, zero = kernels.start_point(geo, GrT, wr)
-            if zero >= 0:
-                return Result(self.id, g.name, "infeasible", iterations=0,
-                              certificate=_zero_force_certificate(g, zero, t, GrT, T),
-                              solve_time_s=time.perf_counter() - start,
-                              info=info | {"reason": FAILURES[kernels.ZERO_FORCE]})
-            gap_tol = BORDER_GAP * g.force_scale
-            status, s, tau, steps, nu = phase1_kernels.phase1(t, geo, GrT, wr, self.max_iterations,
-                                                  gap_tol, _NO_BOX, 0.0)
-            info |= {"phase1_margin": s,
-                     "phase1_gap": phase1_kernels.barrier_parameter(g.models) / tau}
-            if status == kernels.INFEASIBLE:
-                lam = phase1_kernels.phase1_duals(t, s, tau, geo)
-                total = float(np.nansum(lam))
-                certificate = Certificate(u=(T @ nu) / (tau * total), lam=lam / total)
-                return Result(self.id, g.name, "infeasible", certificate=certificate,
-                              iterations=steps, solve_time_s=time.perf_counter() - start,
-                              info=info)
-            if status != kernels.FEASIBLE:
-                reason = "borderline" if status == kernels.STATUS_BORDERLINE else FAILURES[status]
-                return Result(self.id, g.name, "failed", iterations=steps,
-                              solve_time_s=time.perf_counter() - start,
-                              info=info | {"reason": reason})
-            if time_limit is not None and time.perf_counter() - start > time_limit:
-                return Result(self.id, g.name, "timeout", iterations=steps,
-                              solve_time_s=time.perf_counter() - start, info=info)
-        status, V, k, worst = kernels.minimize_from(t, 0.0, eps, self.max_iterations, geo, GrT, wr)
-        steps += k
-        if status != kernels.CONVERGED or not worst < 0.0:
-            return Result(self.id, g.name, "failed", iterations=steps,
-                          solve_time_s=time.perf_counter() - start,
-                          info=info | {"reason": FAILURES.get(status, "left the interior")})
-        kernels.rescale(t, D, False)
-        return Result(self.id, g.name, "optimal", forces=t, objective=V, iterations=steps,
-                      solve_time_s=time.perf_counter() - start, info=info)
+        return self._phase1(grasp, settings, warm_start, time_limit, time.perf_counter())
 
 
 def cost_in_y(grasp: Grasp, y: np.ndarray, kappa: float | None = None):
