@@ -243,12 +243,14 @@ def test_grasps_with_wide_force_ranges_are_decided(path):
     system of V_κ at small κ fails (the violated pieces' curvature 3/κ⁴ beside the
     rest is beyond double precision): info["fallback"] and the message say so."""
     grasp = load(path)
-    result = get("barrier:newton").solve(grasp)
-    report = check(grasp, result.forces, result.certificate)
-    if oracle.margin(grasp) > 0.0:
-        assert result.status == "optimal" and report.passed, result.info
-    else:
-        assert result.status == "infeasible" and report.certificate_verified, result.info
+    feasible = oracle.margin(grasp) > 0.0
+    for time_limit in (None, 60.0):  # the fast path, and the general one under a limit
+        result = get("barrier:newton").solve(grasp, time_limit=time_limit)
+        report = check(grasp, result.forces, result.certificate)
+        if feasible:
+            assert result.status == "optimal" and report.passed, result.info
+        else:
+            assert result.status == "infeasible" and report.certificate_verified, result.info
         if "fallback" in result.info:
             assert result.info["message"].startswith("phase I's verdict after V_κ at κ = ")
 

@@ -270,10 +270,9 @@ class BarrierNewton(Solver):
         """Phase I's answer (:meth:`_phase1`, from its own start) where the procedure
         ``failed`` for a reason of :data:`FALLBACK_REASONS`, with the steps of both;
         ``info["fallback"]`` (and ``message``) says so."""
-        left = None if time_limit is None else time_limit - (time.perf_counter() - start)
-        if left is not None and left <= 0.0:
+        if time_limit is not None and time.perf_counter() - start >= time_limit:
             return failed
-        result = self._phase1(grasp, settings, None, left, start)
+        result = self._phase1(grasp, settings, None, time_limit, start)
         result.iterations = (result.iterations or 0) + (failed.iterations or 0)
         note = (f"phase I's verdict after V_κ at κ = {failed.info['kappa']:.3g} N: "
                 f"{failed.info['reason']}")
