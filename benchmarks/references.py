@@ -15,8 +15,8 @@ checker, :mod:`gfobench.problems.check`, or for the pyramids by
 - ``margin``: Clarabel's interior-point SOCP (with its duals) and ``margin:ipopt``; the
   duals give multipliers (u, λ) whose bound
   (:func:`gfobench.problems.check.margin_upper_bound`) is ≥ s*; the reference is the
-  checker's margin of the better forces and it is certified when the gap between the
-  two is ≤ :data:`CERTIFY_TOL` · max(s, floor), the floor
+  greatest checker's margin among the methods' forces and Clarabel's, certified when
+  its gap to the least bound is ≤ :data:`CERTIFY_TOL` · max(s, floor), the floor
   :func:`~gfobench.benchmarks.store.frames.margin_floor` of the grasp's force scale.
 - ``pyramid-lp`` (HiGHS, Clarabel) and ``pyramid-qp`` (quadprog's dual active set,
   DAQP), both on the default ``inner`` rows with m = 8 (:data:`PYRAMID_FACETS`): the two
@@ -189,27 +189,30 @@ def _margin_clarabel(grasp: Grasp, tol: float, row_scale: float = 1.0):
     return solved[0][: data.n_t], certificate_from_duals(data, solved[1]), upper
 
 
-def _margin_certified(grasp: Grasp, fallback: np.ndarray) -> tuple[np.ndarray, float, float]:
-    """(forces, the checker's margin s at them, the proven upper bound on s*): the best
-    proven gap over Clarabel solves at :data:`CLARABEL_TOLS`, on the rows as built and
-    divided by max fmax, each bound the smaller of the checker's
-    (:func:`gfobench.problems.check.margin_upper_bound`) and the conic one (``fallback``
-    forces and an infinite bound when none solves)."""
-    from .metrics import relative_gap
-
-    best = (fallback, float(check(grasp, fallback, tol=SETTINGS).min_margin), float("inf"))
-    if not grasp.equilibrium.in_range:
-        return best
-    for tol, scale in itertools.product(CLARABEL_TOLS, (1.0, grasp.force_scale)):
-        t, multipliers, conic = _margin_clarabel(grasp, tol, scale)
-        if t is None or not check(grasp, t, tol=SETTINGS).passed:
-            continue
-        value = float(check(grasp, t, tol=SETTINGS).min_margin)
-        upper = min(margin_upper_bound(grasp, multipliers), conic)
-        if relative_gap(upper, value, "margin", grasp.force_scale) < relative_gap(
-                best[2], best[1], "margin", grasp.force_scale):
-            best = (t, value, upper)
-    return best
+def _margin_certified(grasp: Grasp, answers: list[np.ndarray]
+                      ) -> tuple[np.ndarray, float, float]:
+    """(forces, the checker's margin s at them, the proven upper bound on s*): the forces
+    of greatest margin among ``answers`` (the methods' checker-passing forces) and
+    Clarabel's solves at :data:`CLARABEL_TOLS` (on the rows as built and divided by max
+    fmax), and the least bound of those solves' multipliers, each the smaller of the
+    checker's (:func:`gfobench.problems.check.margin_upper_bound`) and the conic one
+    (infinite when none solves). Any forces' margin is a lower bound on s* and any
+    multipliers' bound an upper one, whoever produced them, so the best of each is
+    taken: on ``box-n6-s1`` Clarabel reaches ``Solved`` only at 1e-10, whose forces are
+    5e-9 below its own bound and Ipopt's 6e-11."""
+    candidates = list(answers)
+    upper = float("inf")
+    if grasp.equilibrium.in_range:
+        for tol, scale in itertools.product(CLARABEL_TOLS, (1.0, grasp.force_scale)):
+            t, multipliers, conic = _margin_clarabel(grasp, tol, scale)
+            if t is None:
+                continue
+            upper = min(upper, margin_upper_bound(grasp, multipliers), conic)
+            if check(grasp, t, tol=SETTINGS).passed:
+                candidates.append(t)
+    values = [float(check(grasp, t, tol=SETTINGS).min_margin) for t in candidates]
+    k = int(np.argmax(values))
+    return candidates[k], values[k], upper
 
 
 def _conic_problem(grasp: Grasp, formulation: str):
@@ -350,7 +353,7 @@ def reference(grasp: Grasp, formulation: str, time_limit: float | None = None) -
         k = int(np.argmin([b.bound / b.value for b in bounds]))
         t, value, proven = polished[k], bounds[k].value, bounds[k].bound / bounds[k].value
     elif formulation == "margin":
-        t, value, upper = _margin_certified(grasp, best.forces)
+        t, value, upper = _margin_certified(grasp, [r.forces for r in passing.values()])
         proven = relative_gap(upper, value, formulation, force_scale)
     elif certified is not None:
         t, value, lower = certified

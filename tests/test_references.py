@@ -80,6 +80,20 @@ def test_the_margin_bound_is_above_every_answer(name):
         references.CERTIFY_TOL * 10
 
 
+def test_the_margin_reference_takes_the_best_forces_and_the_least_bound():
+    """Any forces' margin bounds s* below and any multipliers' bound above, whoever
+    produced them: on box-n6-s1 Clarabel is Solved only at 1e-10, its forces 5e-9 below
+    its own bound (uncertain when each solve's forces were paired with its bound only);
+    Ipopt's forces close the gap."""
+    grasp = build("box-n6-s1")
+    row = references.reference(grasp, "margin")
+    assert row["status"] == "certified", row
+    assert row["bound"] <= references.CERTIFY_TOL
+    for solver in references.METHODS["margin"]:
+        result = get(solver).solve(grasp, "high")
+        assert check(grasp, result.forces, tol="high").min_margin <= row["objective"]
+
+
 def test_a_reference_whose_certificate_fails_is_uncertain(monkeypatch):
     grasp = build("twodisk-rest")
     monkeypatch.setattr(references, "barrier_bound", lambda g, t: BarrierBound(1.0, 1.0, 0.0, 1e-3))
