@@ -19,6 +19,7 @@ import pytest
 from hypothesis import assume, event, given, settings
 from hypothesis import strategies as st
 
+from gfobench.benchmarks.rows import ResultRow
 from gfobench.problems import Contact, Grasp, instances
 from gfobench.problems.check import check
 from gfobench.problems.contacts import HARD
@@ -267,10 +268,18 @@ def test_a_wide_force_range_reaches_the_rounding_floor_without_phase_i():
 
 
 def test_without_the_fallback_a_failed_newton_system_is_a_failed_result():
+    """... whose row's message is the reason (the backend gives no message); with the
+    fallback, the row's message says that phase I decided."""
     grasp = load(Path(__file__).parent / "data" / "wide" / "infeasible-hard-n6.json")
     result = get("barrier:newton[fallback=false]").solve(grasp)
     assert result.status == "failed" and result.info["reason"] == "singular Newton system"
     assert "fallback" not in result.info
+    row = ResultRow.from_result(grasp, result, check(grasp, None))
+    assert row.message == "singular Newton system"
+    decided = get("barrier:newton").solve(grasp)
+    row = ResultRow.from_result(grasp, decided, check(grasp, None, decided.certificate))
+    assert decided.status == "infeasible" and row.certificate_verified
+    assert row.message == decided.info["fallback"]
 
 
 @pytest.mark.parametrize("solver_id", SOLVERS)
