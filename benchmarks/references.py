@@ -200,7 +200,7 @@ def _margin_certified(grasp: Grasp, answers: list[np.ndarray]
     multipliers' bound an upper one, whoever produced them, so the best of each is
     taken: on ``box-n6-s1`` Clarabel reaches ``Solved`` only at 1e-10, whose forces are
     5e-9 below its own bound and Ipopt's 6e-11."""
-    candidates = list(answers)
+    candidates = [(t, float(check(grasp, t, tol=SETTINGS).min_margin)) for t in answers]
     upper = float("inf")
     if grasp.equilibrium.in_range:
         for tol, scale in itertools.product(CLARABEL_TOLS, (1.0, grasp.force_scale)):
@@ -208,11 +208,11 @@ def _margin_certified(grasp: Grasp, answers: list[np.ndarray]
             if t is None:
                 continue
             upper = min(upper, margin_upper_bound(grasp, multipliers), conic)
-            if check(grasp, t, tol=SETTINGS).passed:
-                candidates.append(t)
-    values = [float(check(grasp, t, tol=SETTINGS).min_margin) for t in candidates]
-    k = int(np.argmax(values))
-    return candidates[k], values[k], upper
+            report = check(grasp, t, tol=SETTINGS)
+            if report.passed:
+                candidates.append((t, float(report.min_margin)))
+    t, value = max(candidates, key=lambda candidate: candidate[1])
+    return t, value, upper
 
 
 def _conic_problem(grasp: Grasp, formulation: str):

@@ -65,14 +65,14 @@ from .stored import (
 
 __all__ = [
     "ADDED_COLUMNS",
-    "LEGACY_FORCE_SCALE",
-    "MARGIN_FLOOR",
     "DAMAGED",
     "FORCES_COLUMNS",
     "JOURNAL",
     "Journal",
     "KINDS",
+    "LEGACY_FORCE_SCALE",
     "LOCK",
+    "MARGIN_FLOOR",
     "PRE_RUN_FILES",
     "REFERENCES_COLUMNS",
     "REPAIR_HINT",
