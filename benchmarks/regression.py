@@ -22,7 +22,9 @@ rank (``optimal`` ↔ ``infeasible-verified``), an objective leaving its toleran
 the reference (``agrees`` true → false when both runs have references; without them, the
 run's objective farther than the settings' tolerance from the baseline's), or a missing
 verdict. Moves to a higher rank and objectives entering their tolerance are improvements:
-listed, never failing.
+listed, never failing; so is an objective that moved from the baseline's where only the
+run has a reference and agrees with it (a reference the baseline's judge could not certify,
+e.g. one certified since).
 
 A baseline verdict is *fragile* (``fragility.csv`` of the baseline folder, written by
 ``gfobench baseline``; :mod:`gfobench.benchmarks.fragility`) when relabelings that change only
@@ -182,6 +184,10 @@ def _objective_move(row: dict, fragile: dict | None) -> list[str] | None:
     if relative_gap(float(b), float(a), row["formulation_baseline"],
                     row["force_scale_run"]) <= objective_tol(row["settings"]):
         return None
+    if not pd.isna(now) and bool(now):
+        # only the run has a reference, and its answer agrees with it: the baseline's
+        # objective, judged by nothing but itself, was the one off
+        return ["objective", _text(a), f"{_text(b)} (agrees True)", "improvement"]
     kind = "fragile" if fragile is not None and _inside(b, fragile, row) else "regression"
     return ["objective", _text(a), _text(b), kind]
 

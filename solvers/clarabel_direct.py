@@ -50,6 +50,11 @@ OUTCOME = {"Solved": "solved", "PrimalInfeasible": "infeasible", "MaxTime": "tim
 #: Clarabel's statuses of a solve that did not reach a stricter ``tol_feas`` than the
 #: accuracy level's: the same model is solved again at the next of :func:`relaxations`
 RELAXED = ("AlmostSolved", "InsufficientProgress", "NumericalError")
+#: Clarabel's ``tol_feas`` per accuracy level of both formulations: a thousandth of the
+#: level's tolerance at ``low`` and ``default``, 1e-10 at ``high`` too (where a thousandth
+#: ends AlmostSolved); a solve that ends in a status of :data:`RELAXED` there is solved
+#: again ten times looser at a time, up to the level's own (:func:`relaxations`)
+STRICT_TOL_FEAS = {"low": 1e-7, "default": 1e-10, "high": 1e-10}
 
 
 @dataclass
@@ -171,9 +176,15 @@ class _ClarabelSolver(Solver):
 
 
 class ClarabelMargin(_ClarabelSolver):
-    """``margin:clarabel-direct``: max s s.t. σ_ij(t) + s ≤ 0, Gr t + wr = 0."""
+    """``margin:clarabel-direct``: max s s.t. σ_ij(t) + s ≤ 0, Gr t + wr = 0.
+
+    Its ``tol_feas`` is :data:`STRICT_TOL_FEAS`: Clarabel's feasibility test is relative to
+    the data's norms, of the order of the grasp's forces, and a margin far below them is
+    judged relative to itself. At the level's own 1e-7, ``nosecone``'s s* = 4.8e-3 N (with
+    forces near 0.5 N) came out 6.2e-9 N low, 1.3e-6 of s* (docs/solvers.md)."""
 
     formulation = "margin"
+    tol_feas = STRICT_TOL_FEAS
 
     def _problem(self, grasp: Grasp):
         data = conic_constraints(grasp, margin="shared")
@@ -185,11 +196,8 @@ class ClarabelBarrier(_ClarabelSolver):
     """``barrier:clarabel-direct``: min V_0 with power-cone epigraphs, slacks scaled by
     f = min fmin.
 
-    Its ``tol_feas`` is a thousandth of the level's tolerance at ``low`` and ``default``
-    (1e-10 at ``high`` too, where a thousandth ends AlmostSolved; where the stricter one
-    ends in a status of :data:`RELAXED`, the same model is solved again ten times looser at
-    a time, up to the level's own, :func:`relaxations`;
-    ``info["backend_options"]["tol_feas"]`` is the one answered at): Clarabel measures
+    Its ``tol_feas`` is :data:`STRICT_TOL_FEAS`
+    (``info["backend_options"]["tol_feas"]`` is the one answered at): Clarabel measures
     primal feasibility relative to the norms of the equilibrated data, which the
     power-cone rows dominate, and near the boundary of the feasible set (V_0 in the
     thousands) the equilibrium residual at the level's own tolerance reached 200 times
@@ -197,7 +205,7 @@ class ClarabelBarrier(_ClarabelSolver):
     docs/solvers.md)."""
 
     formulation = "barrier"
-    tol_feas = {"low": 1e-7, "default": 1e-10, "high": 1e-10}
+    tol_feas = STRICT_TOL_FEAS
 
     def _problem(self, grasp: Grasp):
         data = conic_constraints(grasp, margin="each")

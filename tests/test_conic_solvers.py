@@ -368,6 +368,17 @@ def test_soft_grasps_short_of_the_strict_tol_feas_get_forces_the_checker_accepts
     assert result.objective == pytest.approx(get("barrier:ipopt").solve(g).objective, rel=1e-5)
 
 
+def test_a_margin_far_below_the_forces_meets_the_default_tolerance_relative_to_itself():
+    """nosecone's s* = 4.8e-3 N beside forces near 0.5 N: at the level's own tol_feas 1e-7
+    margin:clarabel-direct came out 1.3e-6 of s* low; with the strict one it lies within
+    default's 1e-6 of margin:ipopt's at high."""
+    g = grasp("nosecone")
+    reference = get("margin:ipopt").solve(g, settings="high").objective
+    result = get("margin:clarabel-direct").solve(g)
+    assert result.info["backend_options"]["tol_feas"] == 1e-10
+    assert abs(result.objective - reference) <= 1e-6 * reference, (result.objective, reference)
+
+
 def test_a_solver_error_inside_cvxpy_gives_failed_with_the_raw_status(monkeypatch):
     def solver_error(*args, **kwargs):
         raise cp.error.SolverError("Solver 'ECOS' failed.")

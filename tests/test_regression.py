@@ -81,6 +81,20 @@ def test_agreement_decides_objectives_when_both_runs_have_references():
     assert moved[["field", "kind"]].values.tolist() == [["objective", "regression"]]
 
 
+def test_an_objective_that_agrees_with_a_reference_only_the_run_has_is_an_improvement():
+    """The baseline's reference was uncertain (agrees NA) and the run's is certified: an
+    objective 1e-4 away from the baseline's that agrees with the run's reference is an
+    improvement; one that does not agree is still a regression."""
+    run, base = (regression.verdict_table(table({"objective": 1.0 + 1e-4})),
+                 regression.verdict_table(table({})))
+    run["agrees"] = pd.array([True], dtype="boolean")
+    moved = regression.compare(run, base).moved
+    assert moved[["field", "kind"]].values.tolist() == [["objective", "improvement"]]
+    run["agrees"] = pd.array([False], dtype="boolean")
+    moved = regression.compare(run, base).moved
+    assert moved[["field", "kind"]].values.tolist() == [["objective", "regression"]]
+
+
 def fragile_row(outcomes: str, lo=float("nan"), hi=float("nan")) -> pd.DataFrame:
     return pd.DataFrame([{"instance": "a", "solver": "margin:clarabel", "settings": "default",
                           "variants": 16, "outcomes": outcomes, "objective_min": lo,
