@@ -135,10 +135,12 @@ class Plan:
     user_files: list[dict] = field(default_factory=list)
 
 
-def resolve_solvers(specs: Sequence[str]) -> tuple[list[str], list[str]]:
+def resolve_solvers(specs: Sequence[str],
+                    where: str = "--solvers") -> tuple[list[str], list[str]]:
     """The solvers ``specs`` name — ids, shell patterns of ids, either with options and
     grids (``ID[name=[v1,v2]]``, :mod:`gfobench.solvers.options`) — as canonical specs,
-    one per installed id and option combination, in registry order; and the faults."""
+    one per installed id and option combination, in registry order; and the faults (each
+    beginning with ``where``, the option that gave the specs)."""
     from gfobench.solvers import REGISTRY, available, get
     from gfobench.solvers.options import OptionError, expand
     from gfobench.solvers.registry import installed
@@ -147,7 +149,7 @@ def resolve_solvers(specs: Sequence[str]) -> tuple[list[str], list[str]]:
     faults = []
     for spec in specs:
         try:
-            combinations = expand(spec, "--solvers")
+            combinations = expand(spec, where)
         except OptionError as error:
             faults.append(str(error))
             continue
@@ -155,16 +157,16 @@ def resolve_solvers(specs: Sequence[str]) -> tuple[list[str], list[str]]:
         matches = [s for s in REGISTRY if fnmatch.fnmatchcase(s, pattern)]
         found = [s for s in matches if installed(s)]
         if not matches:
-            faults.append(f"--solvers: {pattern!r}: no such solver; known: {', '.join(REGISTRY)}")
+            faults.append(f"{where}: {pattern!r}: no such solver; known: {', '.join(REGISTRY)}")
         elif not found:
-            faults.append(f"--solvers: {pattern!r}: not installed; installed: "
+            faults.append(f"{where}: {pattern!r}: not installed; installed: "
                           f"{', '.join(available())}")
         for solver_id in found:
             for _, options in combinations:
                 try:
                     name = get(solver_id, **options).id
                 except OptionError as error:
-                    faults.append(f"--solvers: {error}")
+                    faults.append(f"{where}: {error}")
                     break
                 if name not in chosen.setdefault(solver_id, []):
                     chosen[solver_id].append(name)

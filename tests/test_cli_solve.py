@@ -115,6 +115,20 @@ def test_unknown_solver_is_one_line_listing_the_available_ids(files):
     assert "Traceback" not in result.output
 
 
+def test_solver_patterns_expand_in_the_order_given_as_in_run(files):
+    """--solver takes run's spec language: a pattern's matches in registry order, the
+    specs in the order given, each solver once."""
+    result = runner.invoke(app, ["solve", str(files["nosecone"]), "--solver",
+                                 "margin:ipopt,margin:clarabel*,margin:ipopt", "--json"])
+    assert result.exit_code == 0, result.output
+    assert [r["solver"] for r in _lines(result.output)] == [
+        "margin:ipopt", "margin:clarabel", "margin:clarabel-direct"]
+    result = runner.invoke(app, ["solve", str(files["nosecone"]), "--solver", "margin:nope*"])
+    assert result.exit_code == 2
+    lines = result.output.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("--solver: 'margin:nope*': no such solver")
+
+
 def test_bad_input_is_one_line_per_fault_before_solving(files, tmp_path):
     bad = tmp_path / "bad.json"
     bad.write_text(json.dumps({"schema": "gfobench.grasp/1", "contacts": [

@@ -216,34 +216,36 @@ def _print_table(records: list[dict]) -> None:
 
 
 def _solvers(specs: str | None, faults: list[str]) -> list:
-    """The solver instances ``--solver`` names (faults appended for the bad ones)."""
-    from gfobench.solvers import UnknownSolver, available, get
-    from gfobench.solvers.options import OptionError, expand
+    """The solver instances ``--solver`` names — ids, patterns (``barrier:*``), options
+    and grids, as ``run --solvers`` takes them — in the order given, each pattern's
+    matches in registry order (faults appended for the bad ones)."""
+    from gfobench.solvers import available, get
+    from gfobench.solvers.options import OptionError, split_specs
+
+    from ..plan import resolve_solvers
 
     if specs is None:
         faults.append(f"--solver: required; available: {', '.join(available())}")
         return []
-    chosen = []
     try:
-        combinations = expand(specs, "--solver")
+        parts = split_specs(specs, "--solver")
     except OptionError as error:
         faults.append(str(error))
         return []
-    for solver_id, options in combinations:
-        try:
-            chosen.append(get(solver_id, **options))
-        except UnknownSolver as error:
-            faults.append(f"--solver: {error}")
-        except OptionError as error:
-            faults.append(f"--solver: {error}")
-    return chosen
+    names: list[str] = []
+    for part in parts:
+        found, part_faults = resolve_solvers([part], "--solver")
+        faults.extend(part_faults)
+        names.extend(name for name in found if name not in names)
+    return [get(name) for name in names]
 
 
 def solve(
     files: Annotated[list[Path], typer.Argument(help="Grasp files (gfobench.grasp/1).")],
     solver: Annotated[str | None, typer.Option(
-        "--solver", help=literal("Comma-separated solver specs: ids, or ids with options "
-                                 "(pyramid-lp:highs[facets=16]; grids as in run)."))] = None,
+        "--solver", help=literal("Comma-separated solver specs: ids, patterns (barrier:*) or "
+                                 "ids with options (pyramid-lp:highs[facets=16]; grids "
+                                 "as in run)."))] = None,
     settings: Annotated[
         str, typer.Option("--settings", help="Accuracy settings: low, default or high.")
     ] = "default",
