@@ -27,7 +27,7 @@ from gfobench.problems.cost import phi_at
 from gfobench.problems.grasp import RECORD_FIELDS
 from gfobench.problems.io import load
 from gfobench.solvers import get
-from gfobench.solvers.newton import kernels, layout_kernels
+from gfobench.solvers.newton import kernels, layout_kernels, step_kernels
 from gfobench.solvers.newton.solver import cost_in_y
 
 SOLVERS = ("barrier:newton", "barrier:newton-phase1")
@@ -224,16 +224,25 @@ def test_infeasible_scaling_members_are_proved_by_the_box_test(ratio):
     assert check(grasp, None, result.certificate).certificate_verified in (None, True)
 
 
-def test_the_limit_load_is_left_undecided():
+def test_the_limit_load_is_left_undecided_by_the_paper_and_then_phase_i_decides():
+    """At the limit load Ω⁰ has no interior: the paper's procedure ends undetermined after
+    max_reductions; by default phase I's verdict follows (borderline, or optimal within
+    the checker's tolerance), the note saying so."""
     grasp = TWODISK_REST.with_wrench((0, 0, -LIMIT_LOAD, 0, 0, 0), "limit")
+    paper = get("barrier:newton[fallback=false]").solve(grasp)
+    assert paper.status == "failed" and paper.info["reason"] == "undetermined"
+    assert paper.info["reductions"] == 4
+    phase1 = get("barrier:newton-phase1").solve(grasp)
+    assert phase1.status in ("failed", "optimal")
     result = get("barrier:newton").solve(grasp)
-    assert result.status == "failed" and result.info["reason"] == "undetermined"
-    assert result.info["reductions"] == 4
-    assert get("barrier:newton-phase1").solve(grasp).status in ("failed", "optimal")
+    assert result.status == phase1.status
+    assert result.info["fallback"].endswith(": undetermined")
+    assert result.iterations == paper.iterations + phase1.iterations
 
 
 #: grasps whose force limits span 1e3 to 2e4 (fmax / min fmin), from an outside audit, on
-#: which barrier:newton's Newton systems of V_κ failed (singular)
+#: which barrier:newton's Newton systems of V_κ failed (singular); the feasible ones but
+#: the n22 are near the boundary (load ratio 0.999: s* 2e-6 … 8e-6 of max fmax)
 WIDE = sorted((Path(__file__).parent / "data" / "wide").glob("*.json"))
 
 
@@ -267,18 +276,39 @@ def test_a_wide_force_range_reaches_the_rounding_floor_without_phase_i():
         assert check(grasp, result.forces).passed
 
 
-def test_without_the_fallback_a_failed_newton_system_is_a_failed_result():
-    """... whose row's message is the reason (the backend gives no message); with the
-    fallback, the row's message says that phase I decided."""
-    grasp = load(Path(__file__).parent / "data" / "wide" / "infeasible-hard-n6.json")
+@pytest.mark.parametrize("name", ["feasible-hard-n8", "feasible-frictionless-n10",
+                                  "feasible-frictionless-n16", "feasible-frictionless-n40"])
+def test_a_step_that_lost_its_descent_is_taken_again_in_least_squares_form(name):
+    """Block curvatures spanning beyond double precision (fmax / min fmin 6e3 … 2e4 beside
+    an active quadratic piece) made the Schur step's decrement negative mid-iteration
+    (−1.2e-2 V): V_κ's minimization and phase I's of V_0 ended singular. Taken again by
+    lsq_step, both reach the optimum, and the two procedures agree on V_0."""
+    grasp = load(Path(__file__).parent / "data" / "wide" / f"{name}.json")
+    newton = get("barrier:newton[fallback=false]").solve(grasp)
+    phase1 = get("barrier:newton-phase1").solve(grasp)
+    for result in (newton, phase1):
+        assert result.status == "optimal", result.info
+        assert check(grasp, result.forces).passed
+    assert newton.objective == pytest.approx(phase1.objective, rel=1e-9)
+
+
+def test_without_the_fallback_the_procedure_without_a_verdict_is_a_failed_result():
+    """s* = −3.8e-7 max fmax: no box of Proposition 3 proves it infeasible (its test asks
+    for s* < −1e-6 max fmax), so the paper's procedure ends undetermined: without the
+    fallback a failed result whose row's message is the reason (the backend gives no
+    message); with it, phase I's gap proves the grasp infeasible, with a certificate the
+    checker verifies, and the row's message says that phase I decided."""
+    grasp = load(Path(__file__).parent / "data" / "wide" / "infeasible-hard-n5.json")
+    assert oracle.margin(grasp) < -1e-7 * grasp.force_scale
     result = get("barrier:newton[fallback=false]").solve(grasp)
-    assert result.status == "failed" and result.info["reason"] == "singular Newton system"
+    assert result.status == "failed" and result.info["reason"] == "undetermined"
     assert "fallback" not in result.info
     row = ResultRow.from_result(grasp, result, check(grasp, None))
-    assert row.message == "singular Newton system"
+    assert row.message == "undetermined"
     decided = get("barrier:newton").solve(grasp)
     row = ResultRow.from_result(grasp, decided, check(grasp, None, decided.certificate))
     assert decided.status == "infeasible" and row.certificate_verified
+    assert decided.info["fallback"].endswith(": undetermined")
     assert row.message == decided.info["fallback"]
 
 
@@ -566,6 +596,42 @@ def test_the_null_space_step_is_the_schur_step(grasp, kappa_rel):
         assert np.allclose(step, work[kernels.W_STEP], rtol=0,
                            atol=1e-8 * np.abs(work[kernels.W_STEP]).max())
         assert lam2 == pytest.approx(lam2_schur, rel=1e-8, abs=1e-300)
+
+
+@settings(max_examples=60)
+@given(grasp=model_helpers.grasps(max_contacts=8), kappa_rel=st.sampled_from([1e-2, 1.0]))
+def test_the_least_squares_step_is_the_newton_step(grasp, kappa_rel):
+    """lsq_step solves the step's system — Δt in {Gr Δt = 0} with H Δt + g in the row
+    space of Gr — to rounding, its decrement −gᵀΔt is positive, it is the same from its own
+    block factors and from kkt_step's, and it is kkt_step's where H is well conditioned."""
+    geo, GrT, wr, _, _, _ = kernels.prepare(grasp.record, grasp.models)
+    m, r = GrT.shape
+    assume(m > r)
+    work = kernels.make_work(grasp.n_contacts, m)
+    t, zero_force = kernels.start_point(geo, GrT, wr)
+    assume(zero_force < 0)
+    g, Hb = work[kernels.W_GRAD], work[kernels.W_HESS]
+    kernels.barrier_derivatives(t, kappa_rel * grasp.fmin.min(), geo, kernels.make_scratch(), g, Hb)
+    H = np.zeros((m, m))
+    for i, (start, stop) in enumerate(zip(grasp.offsets[:-1], grasp.offsets[1:], strict=True)):
+        H[start:stop, start:stop] = Hb[i, :stop - start, :stop - start]
+    lam2 = step_kernels.lsq_step(g, Hb.copy(), GrT, geo, work, True)
+    step = work[kernels.W_STEP].copy()
+    assert lam2 > 0.0 and lam2 == pytest.approx(-g @ step, rel=1e-14)
+    assert np.abs(GrT.T @ step).max() <= 1e-12 * np.abs(step).max()
+    residual = H @ step + g
+    residual -= GrT @ (GrT.T @ residual)  # its part in ker Gr
+    assert np.abs(residual).max() <= 1e-9 * (np.abs(H @ step).max() + np.abs(g).max())
+    factors = Hb.copy()
+    ok, lam2_schur, _ = kernels.kkt_step(g, np.zeros(r), factors, GrT, geo, work, np.zeros(m),
+                                         0.0, 1.0)
+    assert ok
+    schur = work[kernels.W_STEP].copy()
+    assert step_kernels.lsq_step(g, factors, GrT, geo, work, False) == lam2
+    assert np.array_equal(work[kernels.W_STEP], step)
+    if kappa_rel == 1.0:  # no stiff quadratic piece: the Schur step is accurate too
+        assert np.allclose(step, schur, rtol=0, atol=1e-8 * np.abs(schur).max())
+        assert lam2 == pytest.approx(lam2_schur, rel=1e-8)
 
 
 #: grasps of 3 … 8 hard contacts: at full rank (r = 6) their borderless step takes

@@ -61,7 +61,14 @@ from .layout_kernels import STATUS_BORDERLINE as STATUS_BORDERLINE
 from .layout_kernels import WORK_ALIGN as WORK_ALIGN
 from .layout_kernels import work_from as work_from
 from .layout_kernels import work_size as work_size
-from .step_kernels import kkt_step, null_basis, null_space_step, project, trial_point
+from .step_kernels import (
+    kkt_step,
+    lsq_step,
+    null_basis,
+    null_space_step,
+    project,
+    trial_point,
+)
 from .value_kernels import (
     barrier_derivatives,
     barrier_value,
@@ -184,8 +191,9 @@ def minimize(t, kappa, eps, max_iter, geo, GrT, wr, dk, scr, work):
     Below λ² ≤ NEAR·V full steps are taken without a line search; a decrement that stops
     shrinking there, a full step that makes V worse beyond rounding there, or a negative
     decrement (no descent direction left) is the rounding floor, as is a negative one no
-    larger than a full step's just taken that left less than the rule; any other negative
-    decrement is SINGULAR. A step is accepted only
+    larger than a full step's just taken that left less than the rule; after any other
+    negative decrement the step is taken again in its least-squares form
+    (:func:`lsq_step`), and is SINGULAR only when that gives none. A step is accepted only
     when it lowers V. The step is :func:`null_space_step` when dim ker G ≤ rank G (small
     grasps such as the two-disk hand, m ≤ 12), else the Schur-complement :func:`kkt_step`:
     ``dk`` is :func:`null_basis`'s answer, dim ker G with its basis in work[W_BASIS], or
@@ -219,9 +227,13 @@ def minimize(t, kappa, eps, max_iter, geo, GrT, wr, dk, scr, work):
             # decrement of a full step just taken that left less than the rule's: a full
             # Newton step squares λ²/V, and (λ²_full/V)² ≤ 2·eps. Wide force ranges put the
             # floor above NEAR·V (fmax/fmin ≈ 2e4: λ²/V 1.1e-7, then −3e-9)
-            floor = -lam2 <= NEAR * V or (
-                -lam2 <= lam2_full and (lam2_full / V) ** 2 <= 2.0 * eps)
-            return (CONVERGED if floor else SINGULAR), V, step
+            if -lam2 <= NEAR * V or (-lam2 <= lam2_full and (lam2_full / V) ** 2 <= 2.0 * eps):
+                return CONVERGED, V, step
+            # else rounding lost the descent direction (block curvatures spanning beyond
+            # double precision): the same step in its least-squares form
+            lam2 = lsq_step(g, Hb, GrT, geo, work, dk >= 0)
+            if not lam2 > 0.0:
+                return SINGULAR, V, step
         final = lam2 <= 2.0 * eps * V
         # below λ² ≤ NEAR·V the full step, kept when it does not make V worse beyond
         # rounding; else Armijo's rule, from α = 1 or the expanded α

@@ -44,11 +44,14 @@ is ``infeasible`` at once, with the certificate ``(u_out, λ = 0)``.
    bound is at least Σλ_ij σ_ij(t_κ)); it is attached when that sum is positive (the
    violated pieces dominate), otherwise the verdict stands without one.
 4. Otherwise κ ← κ/m (m = 10) and back to 1, at most ``max_reductions`` (4) times; then
-   ``failed`` with ``info["reason"] = "undetermined"``.
-5. Where a Newton system of V_κ fails (:data:`FALLBACK_REASONS`: on infeasible grasps
-   whose force limits span 1e3 and more the violated pieces' curvature 3/κ⁴ beside the
-   rest is beyond double precision), the verdict is phase I's (``barrier:newton-phase1``,
-   below), ``info["fallback"]`` saying so; option ``fallback=false`` keeps the failure.
+   ``undetermined``: Proposition 3 proves no s* above −1e-6 max fmax, so a grasp nearer
+   the boundary is left open at any κ.
+5. Where the procedure ends without a verdict (:data:`FALLBACK_REASONS`: undetermined, or
+   a Newton system of V_κ that fails — on infeasible grasps whose force limits span 1e3
+   and more the violated pieces' curvature 3/κ⁴ beside the rest is beyond double
+   precision), the verdict is phase I's (``barrier:newton-phase1``, below, whose duality
+   gap decides nearer the boundary), ``info["fallback"]`` saying so; option
+   ``fallback=false`` keeps the procedure's ``failed`` with ``info["reason"]``.
 
 ``barrier:newton-phase1`` — feasibility first: the margin problem max s s.t.
 σ_ij(t) + s ≤ 0, G t + w = 0 by a log-barrier path-following method on (t, s) with the
@@ -105,11 +108,15 @@ FAILURES = {
     kernels.LINE_SEARCH: "line search failed",
     kernels.ITERATION_LIMIT: "iteration limit",
 }
-#: the failures after which ``barrier:newton`` takes phase I's answer (option ``fallback``):
-#: a Newton system of V_κ too ill-conditioned to give a descent direction, as on grasps
-#: whose force limits span 1e3 and more, where the violated pieces' curvature 3/κ⁴ beside
-#: the rest is beyond double precision
-FALLBACK_REASONS = (FAILURES[kernels.SINGULAR], FAILURES[kernels.LINE_SEARCH])
+#: the procedure's ends without a verdict after which ``barrier:newton`` takes phase I's
+#: answer (option ``fallback``): a Newton system of V_κ that gives no descent direction or
+#: no decrease (grasps whose force limits span 1e3 and more, where the violated pieces'
+#: curvature 3/κ⁴ beside the rest is beyond double precision), the iteration limit, and
+#: κ reduced ``max_reductions`` times without a verdict (``undetermined``: a grasp within
+#: 1e-6 max fmax of the boundary, which Proposition 3 cannot prove infeasible)
+UNDETERMINED = "undetermined"
+FALLBACK_REASONS = (FAILURES[kernels.SINGULAR], FAILURES[kernels.LINE_SEARCH],
+                    FAILURES[kernels.ITERATION_LIMIT], UNDETERMINED)
 _NO_WARM = np.empty(0)
 #: the facts of the method's own backend: the numba kernels, held to agreement; the
 #: accuracy levels map onto :data:`SETTINGS_EPS` here
@@ -167,13 +174,14 @@ class BarrierNewton(Solver):
         Option("kappa_rel", float, KAPPA_REL, "κ̄ / min fmin, the first barrier level",
                minimum=0.0, exclusive=True),
         Option("m", float, 10.0, "the reduction factor κ ← κ/m", minimum=1.0, exclusive=True),
-        Option("max_reductions", int, 4, "reductions of κ before the verdict "
-               "'undetermined'", minimum=0),
+        Option("max_reductions", int, 4, "reductions of κ before the procedure ends "
+               "'undetermined' (then phase I decides, see fallback)", minimum=0),
         Option("max_iterations", int, 200, "Newton steps per minimization", minimum=1),
         Option("safety", float, SAFETY, "the Δk safety factor of Proposition 3's box",
                minimum=1.0),
         Option("fallback", bool, True, "decide by phase I (barrier:newton-phase1's answer) "
-               "where a Newton system of V_κ fails (singular, line search)"),
+               "where the procedure ends without a verdict (a singular Newton system, a "
+               "failed line search, the iteration limit, undetermined)"),
     )
 
     def __init__(self, **options):
@@ -412,7 +420,7 @@ class _Procedure:
                                    iterations=steps, info=info | verdict | {"proposition": 3})
             info |= verdict
             kappa /= s.m
-        return self.result("failed", iterations=steps, info=info | {"reason": "undetermined"})
+        return self.result("failed", iterations=steps, info=info | {"reason": UNDETERMINED})
 
     def box_test(self, t: np.ndarray, kappa: float) -> dict:
         """Proposition 3 at κ: the Δk grid, then the margin solve restricted to 𝒴.

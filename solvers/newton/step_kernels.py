@@ -143,14 +143,20 @@ def _block_forward(Hb, inv, i, d, x, o):
 
 
 @njit(inline=True)
-def _block_solve(Hb, inv, i, d, x, o):
-    """x[o : o + d] ← H_i⁻¹ x[o : o + d] = L_i⁻ᵀ L_i⁻¹ x[o : o + d]."""
-    _block_forward(Hb, inv, i, d, x, o)
+def _block_backward(Hb, inv, i, d, x, o):
+    """x[o : o + d] ← L_i⁻ᵀ x[o : o + d]."""
     for a in range(d - 1, -1, -1):
         v = x[o + a]
         for k in range(a + 1, d):
             v -= Hb[i, k, a] * x[o + k]
         x[o + a] = v * inv[i, a]
+
+
+@njit(inline=True)
+def _block_solve(Hb, inv, i, d, x, o):
+    """x[o : o + d] ← H_i⁻¹ x[o : o + d] = L_i⁻ᵀ L_i⁻¹ x[o : o + d]."""
+    _block_forward(Hb, inv, i, d, x, o)
+    _block_backward(Hb, inv, i, d, x, o)
 
 
 @njit(inline=True)
@@ -703,6 +709,97 @@ def null_space_step(g, Hb, A, dk, geo, work):
     if dk == 6:
         return _null_space_solve(g, Hb, A, 6, models, offsets, d_out, R, y, Y)
     return _null_space_solve(g, Hb, A, dk, models, offsets, d_out, R, y, Y)
+
+
+@njit(inline=True)
+def _reflect(A, k, beta, x):
+    """x[k:] ← (I − v vᵀ/β) x[k:], the Householder reflection whose v is A[k:, k]."""
+    v = 0.0
+    for a in range(k, A.shape[0]):
+        v += A[a, k] * x[a]
+    v /= beta
+    for a in range(k, A.shape[0]):
+        x[a] -= v * A[a, k]
+
+
+@njit
+def lsq_step(g, Hb, GrT, geo, work, factor):
+    """The Newton step on {Gr Δt = 0} in its least-squares form, for a V whose block
+    curvatures span more than double precision resolves in the Schur complement
+    S = Gr H⁻¹ Grᵀ or the reduced Hessian (fmax / fmin ≳ 1e3 beside an active quadratic
+    piece: 3/κ⁴ against 3/fmax⁴), where :func:`kkt_step` and :func:`null_space_step` can
+    return a direction that is no descent one (λ² < 0).
+
+    With H = L Lᵀ (block Cholesky factors) and Δt = L⁻ᵀ z, the step is the z nearest to
+    −L⁻¹g with (L⁻¹Grᵀ)ᵀ z = 0: z = −(I − QQᵀ) L⁻¹g, where Q R = M = L⁻¹Grᵀ (m × r) is a
+    Householder QR of M's rows sorted by decreasing size (row-wise stable for such graded
+    rows, where S = MᵀM squares their range). Its decrement −gᵀΔt = ‖z‖² is a sum of
+    squares, so the direction is a descent one up to rounding of its own size; ν is not
+    formed. ``factor``: factor H's blocks first (into Hb and work's inv), else Hb holds
+    :func:`kkt_step`'s factors. O(m r²), with its own arrays: it is a rescue, not the
+    common step. Δt goes into work's d.
+
+    Returns λ² = −gᵀΔt, NaN when a block's factor fails."""
+    m, r = GrT.shape
+    models, offsets = geo[GEO_MODELS], geo[GEO_OFFSETS]
+    inv, d_out = work[W_INV], work[W_STEP]
+    M = np.empty((m, r))
+    y = np.empty(m)
+    for i in range(models.shape[0]):
+        size = 3 if models[i] == HARD else (4 if models[i] == SOFT else 1)
+        o = offsets[i]
+        if factor and not _block_cholesky(Hb, inv, i, size):
+            return np.nan
+        for a in range(size):
+            y[o + a] = g[o + a]
+            for k in range(r):
+                M[o + a, k] = GrT[o + a, k]
+        _block_forward(Hb, inv, i, size, y, o)
+        for k in range(r):
+            for a in range(size):
+                v = M[o + a, k]
+                for q in range(a):
+                    v -= Hb[i, a, q] * M[o + q, k]
+                M[o + a, k] = v * inv[i, a]
+    size_of = np.empty(m)
+    for a in range(m):
+        top = 0.0
+        for k in range(r):
+            top = max(top, abs(M[a, k]))
+        size_of[a] = -top
+    order = np.argsort(size_of)
+    A = M[order]
+    x = y[order]
+    # Householder reflections H_k = I − v vᵀ / β on rows k … m − 1, v kept in A's column k
+    beta = np.zeros(r)
+    for k in range(r):
+        norm = 0.0
+        for a in range(k, m):
+            norm += A[a, k] * A[a, k]
+        norm = np.sqrt(norm)
+        if norm == 0.0:
+            continue
+        alpha = -norm if A[k, k] >= 0.0 else norm
+        A[k, k] -= alpha
+        beta[k] = -alpha * A[k, k]
+        for q in range(k + 1, r):
+            _reflect(A, k, beta[k], A[:, q])
+        _reflect(A, k, beta[k], x)
+    # Qᵀ(L⁻¹g) is x: drop its first r entries (range(M)) and apply Q back
+    for k in range(r):
+        x[k] = 0.0
+    for k in range(r - 1, -1, -1):
+        if beta[k] != 0.0:
+            _reflect(A, k, beta[k], x)
+    for a in range(m):
+        d_out[order[a]] = -x[a]
+    lam2 = 0.0
+    for i in range(models.shape[0]):
+        size = 3 if models[i] == HARD else (4 if models[i] == SOFT else 1)
+        _block_backward(Hb, inv, i, size, d_out, offsets[i])
+    for a in range(m):
+        lam2 -= g[a] * d_out[a]
+    return lam2
 
 
 @njit(inline=True)
