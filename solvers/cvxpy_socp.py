@@ -40,7 +40,7 @@ import scipy.sparse as sp
 from gfobench.problems import Grasp
 from gfobench.problems.conic import ConicData, certificate_from_duals, conic_constraints
 
-from . import backend_settings, common
+from . import backend_settings, clarabel_direct, common
 from .backends import CLARABEL, ECOS, SCS
 from .base import Result, Solver
 
@@ -159,6 +159,9 @@ class _CvxpySolver(Solver):
     margin: str | None
     bound: str | None = None
     backends = {"clarabel": CLARABEL, "ecos": ECOS, "scs": SCS}
+    #: Clarabel's ``tol_feas`` per accuracy level where it is not the level's own (tried
+    #: first, then :func:`gfobench.solvers.clarabel_direct.relaxations` of it)
+    tol_feas: dict[str, float] = {}
 
     def __init__(self, backend: str = "clarabel", **options):
         super().__init__(backend=backend, **options)
@@ -201,28 +204,39 @@ class _CvxpySolver(Solver):
         options = backend_settings.tolerances(self.backend, settings) | self.native_options()
         options |= backend_settings.time_limit_options(self.backend, time_limit) \
             if time_limit is not None else NO_TIME_LIMIT.get(self.backend, {})
+        level_feas = options.get("tol_feas")
+        ladder = []
+        if self.backend == "clarabel" and settings in self.tol_feas \
+                and "tol_feas" not in self.native_options():
+            options["tol_feas"] = self.tol_feas[settings]
+            ladder = clarabel_direct.relaxations(options["tol_feas"], level_feas)
         problem = model.problem
         start = time.perf_counter()
-        error = None
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            try:
-                problem.solve(solver=CVXPY_SOLVERS[self.backend],
-                              warm_start=warm_start is not None,
-                              **options)
-            except cp.error.SolverError as exc:
-                error = exc
+        iterations = solve_time = 0.0
+        while True:
+            error = self._call(problem, warm_start is not None, options)
+            stats = problem.solver_stats if error is None else None
+            raw = self._raw_status(problem, error)
+            if stats is not None:
+                iterations += stats.num_iters or 0
+                solve_time += stats.solve_time or 0.0
+            if not ladder or raw not in clarabel_direct.RELAXED:
+                break
+            # the stricter feasibility was not reached: the same model at the next looser
+            # one, in what is left of the time limit (as barrier:clarabel-direct)
+            options["tol_feas"] = ladder.pop(0)
+            if time_limit is not None:
+                options |= backend_settings.time_limit_options(
+                    self.backend, max(1e-9, start + time_limit - time.perf_counter()))
         elapsed = time.perf_counter() - start
         compile_s = problem.compilation_time or 0.0
-        stats = problem.solver_stats if error is None else None
-        raw = self._raw_status(problem, error)
         outcome = self._outcome(problem.status if error is None else None, raw,
                                 time_limit, elapsed)
         fields = {
-            "iterations": None if stats is None else stats.num_iters,
+            "iterations": None if stats is None else int(iterations),
             "setup_time_s": compile_s + (model.build_time_s if built else 0.0),
             "solve_time_s": elapsed - compile_s if stats is None or stats.solve_time is None
-            else stats.solve_time,
+            else solve_time,
             "info": {"raw_status": raw, "cvxpy_status": None if error else problem.status,
                      "backend_options": options, "model_built": built},
         }
@@ -234,6 +248,17 @@ class _CvxpySolver(Solver):
             else float(problem.value) * self._objective_scale(grasp)
         return common.conclude(self.id, self.formulation_record(), grasp, outcome, forces,
                                objective, lambda: self._certificate(model), **fields)
+
+    def _call(self, problem: cp.Problem, warm: bool, options: dict) -> Exception | None:
+        """One ``problem.solve`` with the backend and ``options``; CVXPY's SolverError, or
+        None."""
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            try:
+                problem.solve(solver=CVXPY_SOLVERS[self.backend], warm_start=warm, **options)
+            except cp.error.SolverError as exc:
+                return exc
+        return None
 
     def _raw_status(self, problem: cp.Problem, error: Exception | None) -> str:
         """The backend's own status string."""
@@ -270,10 +295,16 @@ class _CvxpySolver(Solver):
 
 
 class CvxpyMargin(_CvxpySolver):
-    """``margin:<backend>``: max s s.t. σ_ij(t) + s ≤ 0, Gr t + wr = 0 (an SOCP)."""
+    """``margin:<backend>``: max s s.t. σ_ij(t) + s ≤ 0, Gr t + wr = 0 (an SOCP).
+
+    Through Clarabel it asks for ``margin:clarabel-direct``'s strict ``tol_feas``
+    (:data:`gfobench.solvers.clarabel_direct.STRICT_TOL_FEAS`, with the same ladder of
+    looser ones where it ends short): a margin far below the forces is judged relative to
+    itself (``nosecone``: 1.3e-6 of s* low at the level's own 1e-7)."""
 
     formulation = "margin"
     margin = "shared"
+    tol_feas = clarabel_direct.STRICT_TOL_FEAS
 
     def _column_scale(self, grasp: Grasp) -> float:
         return 1.0

@@ -368,15 +368,44 @@ def test_soft_grasps_short_of_the_strict_tol_feas_get_forces_the_checker_accepts
     assert result.objective == pytest.approx(get("barrier:ipopt").solve(g).objective, rel=1e-5)
 
 
-def test_a_margin_far_below_the_forces_meets_the_default_tolerance_relative_to_itself():
+@pytest.mark.parametrize("solver_id", ["margin:clarabel-direct", "margin:clarabel"])
+def test_a_margin_far_below_the_forces_meets_the_default_tolerance_relative_to_itself(
+        solver_id):
     """nosecone's s* = 4.8e-3 N beside forces near 0.5 N: at the level's own tol_feas 1e-7
-    margin:clarabel-direct came out 1.3e-6 of s* low; with the strict one it lies within
+    Clarabel's margin came out 1.3e-6 of s* low; with the strict one it lies within
     default's 1e-6 of margin:ipopt's at high."""
     g = grasp("nosecone")
     reference = get("margin:ipopt").solve(g, settings="high").objective
-    result = get("margin:clarabel-direct").solve(g)
+    result = get(solver_id).solve(g)
     assert result.info["backend_options"]["tol_feas"] == 1e-10
     assert abs(result.objective - reference) <= 1e-6 * reference, (result.objective, reference)
+
+
+def test_margin_clarabel_short_of_the_strict_tol_feas_is_solved_again_through_cvxpy(
+        monkeypatch):
+    """Through CVXPY the same ladder as barrier:clarabel-direct's: Clarabel ending
+    AlmostSolved below tol_feas 1e-8 (made so here) is asked again at 1e-9, then 1e-8,
+    whose answer is the result's, with the iterations of all three. ECOS is not asked."""
+    assert "tol_feas" not in get("margin:ecos").solve(grasp("nosecone")).info["backend_options"]
+    asked = []
+    real_call, real_raw = cvxpy_socp.CvxpyMargin._call, cvxpy_socp.CvxpyMargin._raw_status
+
+    def call(self, problem, warm, options):
+        asked.append(options["tol_feas"])
+        return real_call(self, problem, warm, options)
+
+    def raw(self, problem, error):
+        return "AlmostSolved" if asked[-1] < 1e-8 else real_raw(self, problem, error)
+
+    monkeypatch.setattr(cvxpy_socp.CvxpyMargin, "_call", call)
+    monkeypatch.setattr(cvxpy_socp.CvxpyMargin, "_raw_status", raw)
+    g = grasp("nosecone")
+    result = get("margin:clarabel").solve(g)
+    assert asked == [1e-10, 1e-9, 1e-8]
+    assert result.status == "optimal" and check(g, result.forces).passed
+    assert result.info["backend_options"]["tol_feas"] == 1e-8
+    alone = get("margin:clarabel-direct").solve(g).iterations
+    assert result.iterations > alone
 
 
 def test_a_solver_error_inside_cvxpy_gives_failed_with_the_raw_status(monkeypatch):
