@@ -2,10 +2,14 @@
 
 Agreement (:func:`gfobench.benchmarks.metrics.agreement`) judges each answer against a
 reference computed apart from the answers under test, in the run's ``reference`` units,
-at the ``high`` settings by two independent methods (:data:`METHODS`) that must agree to
-:data:`METHODS_TOL`, and certified by a bound proven from the grasp alone (by the
+at the ``high`` settings by two independent methods (:data:`METHODS`; a third where one
+reaches no conclusion) and certified by a bound proven from the grasp alone (by the
 checker, :mod:`gfobench.problems.check`, or for the pyramids by
-:mod:`gfobench.benchmarks.pyramid_bounds`):
+:mod:`gfobench.benchmarks.pyramid_bounds`). The proven gap decides: the methods' own gap
+is recorded (``method_gap``; agreement is :data:`METHODS_TOL`), and where they differ, or
+only one gives a checker-passing optimum, a reference its bound proves is certified with
+a ``reason`` that says so — the bound holds whoever produced the forces, so the method
+that differs is the one off:
 
 - ``barrier``: ``barrier:newton`` and ``barrier:ipopt``; both answers are polished by a
   dense Newton method on ker G (:func:`polish`, numpy, no solver code),
@@ -38,10 +42,10 @@ checker, :mod:`gfobench.problems.check`, or for the pyramids by
   :func:`gfobench.problems.check.convexity_bound` over |f(t)|.
 
 A reference's ``status``: ``certified``, ``agreed`` (pyramid references of older runs
-only: no longer produced), ``infeasible`` (both
-methods conclude so: nothing to judge objectives against) or ``uncertain`` (the methods
-disagree, one failed, or the bound is not met; ``reason`` says which): an uncertain
-reference is listed in the report and no answer is judged against it.
+only: no longer produced), ``infeasible`` (two
+methods conclude so: nothing to judge objectives against) or ``uncertain`` (no method
+gave a checker-passing optimum, or the bound is not met; ``reason`` says which): an
+uncertain reference is listed in the report and no answer is judged against it.
 """
 
 from __future__ import annotations
@@ -74,10 +78,11 @@ CONIC_OBJECTIVES = ("minmax-normal", "minmax-force", "total-normal", "min-norm",
 #: the name of their first method: the certified Clarabel solve itself (:func:`_conic_certified`)
 POLISHED = "clarabel-certified"
 #: formulation → its two methods (a third is solved when one of the first two reaches no
-#: conclusion)
+#: conclusion: Clarabel ends ``AlmostSolved`` at ``high`` on soft-contact grasps, whose
+#: margin references were all uncertain without it)
 METHODS = {
-    "barrier": ("barrier:newton", "barrier:ipopt"),
-    "margin": ("margin:clarabel-direct", "margin:ipopt"),
+    "barrier": ("barrier:newton", "barrier:ipopt", "barrier:clarabel-direct"),
+    "margin": ("margin:clarabel-direct", "margin:ipopt", "margin:ecos"),
     "pyramid-lp": ("pyramid-lp:highs", "pyramid-lp:clarabel"),
     "pyramid-qp": ("pyramid-qp:quadprog", "pyramid-qp:daqp"),
     **{f: (f"{f}:clarabel", f"{f}:ecos", f"{f}:clarabel-direct") for f in CONIC_OBJECTIVES
@@ -86,7 +91,8 @@ METHODS = {
     "lmi-margin": ("margin:clarabel-direct", "margin:ipopt"),
     "lmi-logdet": ("lmi-logdet:clarabel", "barrier:newton"),
 }
-#: the two methods' objectives must agree to this (relative)
+#: the two methods' objectives agree to this (relative); a certified reference whose
+#: methods differ by more says so in its reason
 METHODS_TOL = 1e-8
 #: a certified reference's proven gap, relative to its objective, is at most this
 CERTIFY_TOL = 5e-10
@@ -173,7 +179,8 @@ def _clarabel(P: sp.spmatrix, q: np.ndarray, data, tol: float,
 def _margin_clarabel(grasp: Grasp, tol: float, row_scale: float = 1.0):
     """(forces, multipliers, the conic bound on s*) of the margin SOCP by Clarabel with
     every tolerance the accuracy levels set at ``tol`` (rows divided by ``row_scale``), or
-    (None, None, ∞) unless it reports ``Solved``. The bound is
+    (None, None, ∞) unless it reports ``Solved`` or ``AlmostSolved`` (the bounds hold for
+    any multipliers, and forces count only where the checker passes them). The bound is
     max(0, −d) of :func:`gfobench.benchmarks.conic_bounds.dual_lower_bound`."""
     from gfobench.problems.conic import certificate_from_duals, conic_constraints
     from gfobench.solvers.clarabel_api import margin_objective
@@ -182,7 +189,7 @@ def _margin_clarabel(grasp: Grasp, tol: float, row_scale: float = 1.0):
 
     data = conic_constraints(grasp, margin="shared")
     P, q = margin_objective(data.n_var)
-    solved = _clarabel(P, q, data, tol, row_scale=row_scale)
+    solved = _clarabel(P, q, data, tol, ("Solved", "AlmostSolved"), row_scale)
     if solved is None:
         return None, None, float("inf")
     upper = max(0.0, -dual_lower_bound(grasp, data, P, q, *solved))
@@ -331,20 +338,19 @@ def reference(grasp: Grasp, formulation: str, time_limit: float | None = None) -
                                                None and r.status == "optimal" else "")
                           for m, r in results.items())
     statuses = {r.status for r in results.values()}
-    if len(results) < 2:
-        return _row(grasp, formulation, "uncertain", methods=described,
-                    reason="fewer than two methods reached a conclusion")
-    if statuses == {"infeasible"}:
+    if len(results) >= 2 and statuses == {"infeasible"}:
         return _row(grasp, formulation, "infeasible", methods=described)
     judged = "default" if formulation in CONIC_OBJECTIVES else SETTINGS
     passing = {m: r for m, r in results.items() if r.status == "optimal"
                and check(grasp, r.forces, tol=judged).passed}
-    if len(passing) < 2:
+    if not passing:
         return _row(grasp, formulation, "uncertain", methods=described,
-                    reason="the methods do not both give checker-passing optima")
-    a, b = (float(r.objective) for r in passing.values())
+                    reason="fewer than two methods reached a conclusion" if len(results) < 2
+                    else "no method gives a checker-passing optimum")
+    objectives = [float(r.objective) for r in passing.values()]
     force_scale = grasp.force_scale
-    gap = relative_gap(a, b, formulation, force_scale)
+    gap = relative_gap(*objectives, formulation, force_scale) if len(objectives) == 2 \
+        else None
     best = (max if formulation in MAXIMIZE else min)(passing.values(),
                                                       key=lambda r: float(r.objective))
     if formulation == "barrier":  # both polished; the one with the smaller proven gap
@@ -361,7 +367,8 @@ def reference(grasp: Grasp, formulation: str, time_limit: float | None = None) -
     elif formulation == "lmi-logdet":  # both starts polished on the log-det cost
         polished = [polish(grasp, r.forces, terms=log_det_terms) for r in passing.values()]
         bounds = [convexity_bound(grasp, p, *log_det_terms(grasp, p)) for p in polished]
-        gap = relative_gap(bounds[0].value, bounds[1].value, formulation, force_scale)
+        if len(bounds) == 2:
+            gap = relative_gap(bounds[0].value, bounds[1].value, formulation, force_scale)
         k = int(np.argmin([b.bound for b in bounds]))
         t, value = polished[k], bounds[k].value
         proven = bounds[k].bound / abs(value)
@@ -369,11 +376,16 @@ def reference(grasp: Grasp, formulation: str, time_limit: float | None = None) -
         t, value = best.forces, float(best.objective)
         proven = relative_gap(pyramid_bound(grasp, formulation, t, value), value, formulation,
                               force_scale)
+    # the proven gap decides; the methods' gap only says whether one of them is off
+    differ = gap is not None and gap > METHODS_TOL
     status, reason = "certified", ""
-    if gap > METHODS_TOL:
-        status, reason = "uncertain", f"the methods differ by {gap:.2g} (> {METHODS_TOL:g})"
-    elif proven is not None and not proven <= CERTIFY_TOL:
-        status, reason = "uncertain", f"proven gap {proven:.2g} > {CERTIFY_TOL:g}"
+    if not proven <= CERTIFY_TOL:
+        status, reason = "uncertain", f"proven gap {proven:.2g} > {CERTIFY_TOL:g}" + (
+            f"; the methods differ by {gap:.2g} (> {METHODS_TOL:g})" if differ else "")
+    elif gap is None:
+        reason = "one method's checker-passing optimum, certified by its proven gap"
+    elif differ:
+        reason = f"the methods differ by {gap:.2g}; certified by its proven gap"
     if not check(grasp, t, tol=SETTINGS_TOL[SETTINGS]).passed:
         status, reason = "uncertain", "the reference forces fail the checker"
     return _row(grasp, formulation, status, value, proven, gap, described, t, reason)

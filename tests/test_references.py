@@ -91,7 +91,8 @@ def test_the_margin_reference_takes_the_best_forces_and_the_least_bound():
     assert row["bound"] <= references.CERTIFY_TOL
     for solver in references.METHODS["margin"]:
         result = get(solver).solve(grasp, "high")
-        assert check(grasp, result.forces, tol="high").min_margin <= row["objective"]
+        if result.forces is not None:
+            assert check(grasp, result.forces, tol="high").min_margin <= row["objective"]
 
 
 def test_a_reference_whose_certificate_fails_is_uncertain(monkeypatch):
@@ -101,10 +102,35 @@ def test_a_reference_whose_certificate_fails_is_uncertain(monkeypatch):
     assert row["status"] == "uncertain" and "proven gap" in row["reason"]
 
 
-def test_methods_that_disagree_make_the_reference_uncertain(monkeypatch):
+def test_the_proven_gap_decides_and_the_methods_gap_is_noted(monkeypatch):
+    """Methods that disagree leave a reference its bound proves certified (the gap shows
+    one of them off: on a user's grasp with fmax / fmin = 5e6 Ipopt's V_0 was 117 % above
+    Newton's); without the proof it is uncertain, and the reason names both."""
     monkeypatch.setattr(references, "METHODS_TOL", -1.0)
     row = references.reference(build("twodisk-rest"), "margin")
-    assert row["status"] == "uncertain" and "differ" in row["reason"]
+    assert row["status"] == "certified" and row["bound"] <= references.CERTIFY_TOL
+    assert "differ" in row["reason"] and "certified by its proven gap" in row["reason"]
+    monkeypatch.setattr(references, "CERTIFY_TOL", -1.0)
+    row = references.reference(build("twodisk-rest"), "margin")
+    assert row["status"] == "uncertain"
+    assert "proven gap" in row["reason"] and "differ" in row["reason"]
+
+
+def test_a_method_without_a_conclusion_is_replaced_by_the_third(monkeypatch):
+    """Clarabel ends AlmostSolved at high on soft-contact grasps (made so here by an
+    iteration limit): the third method is solved, and the two that conclude make the
+    reference; one checker-passing optimum alone is certified only by its proven gap."""
+    grasp = build("twodisk-rest")
+    monkeypatch.setitem(references.METHODS, "margin",
+                        ("margin:clarabel-direct[max_iter=1]", *references.METHODS["margin"][1:]))
+    row = references.reference(grasp, "margin")
+    assert row["status"] == "certified", row
+    assert row["methods"].startswith("margin:ipopt=optimal") and "margin:ecos=optimal" in \
+        row["methods"]
+    monkeypatch.setitem(references.METHODS, "margin", ("margin:ipopt",))
+    row = references.reference(grasp, "margin")
+    assert row["status"] == "certified" and "one method" in row["reason"]
+    assert row["bound"] <= references.CERTIFY_TOL
 
 
 def test_an_infeasible_instance_has_an_infeasible_reference():
