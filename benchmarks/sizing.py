@@ -86,9 +86,12 @@ class Sizing:
 
         return [
             f"largest load along ({d}): {load}{note}",
-            f"least largest normal force (minmax-normal): {value('max_normal_force')}",
-            f"least largest contact force (minmax-force): {value('max_contact_force')}",
-            f"least total normal force (total-normal): {value('total_normal_force')}",
+            f"under the grasp's own wrench, least largest normal force (minmax-normal): "
+            f"{value('max_normal_force')}",
+            f"under the grasp's own wrench, least largest contact force (minmax-force): "
+            f"{value('max_contact_force')}",
+            f"under the grasp's own wrench, least total normal force (total-normal): "
+            f"{value('total_normal_force')}",
         ]
 
 

@@ -546,7 +546,7 @@ def report(figures: dict, names: tuple[str, ...] = SECTION_NAMES) -> str:
 
 
 def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=" ".join(__doc__.split("\n\n")[0].split()))
     parser.add_argument("--repeats", type=int, default=21,
                         help="solves per instance and regime of the single-solve rows (median)")
     parser.add_argument("--batch", type=int, default=100_000,

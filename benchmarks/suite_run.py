@@ -59,14 +59,16 @@ def _option_faults(repeats: int | None, time_limit: float | None) -> list[str]:
     return faults
 
 
-def _jobs_faults(workers: int, force: bool) -> list[str]:
-    """The cap on parallel workers: the CPU count, or :data:`FORCED_JOBS_MAX` forced."""
+def _jobs_faults(workers: int, force: bool, option: str = "-j") -> list[str]:
+    """The cap on parallel workers: the CPU count, or :data:`FORCED_JOBS_MAX` forced
+    (``option``: the option that asked for them, ``-j`` or ``--dask local:N``)."""
     cpus = os.cpu_count() or 1
     if force and workers > FORCED_JOBS_MAX:
-        return [f"-j: at most {FORCED_JOBS_MAX} workers, even with --force-jobs (got {workers})"]
+        return [f"{option}: at most {FORCED_JOBS_MAX} workers, even with --force-jobs (got "
+                f"{workers})"]
     if not force and workers > cpus:
-        return [f"-j: {workers} workers on {cpus} CPUs; at most {cpus}, or add --force-jobs "
-                "to run more"]
+        return [f"{option}: {workers} workers on {cpus} CPUs; at most {cpus}, or add "
+                "--force-jobs to run more"]
     return []
 
 
@@ -220,8 +222,10 @@ def run_suite(
         executor = runner.parse_executor(jobs, dask)
     except PlanError as error:
         raise RunRefused(error.faults) from None
-    if executor.kind != "dask" or (dask or "").startswith("local:"):
+    if executor.kind != "dask":
         faults += _jobs_faults(executor.workers, force_jobs)
+    elif (dask or "").startswith("local:"):
+        faults += _jobs_faults(executor.workers, force_jobs, f"--dask {dask}")
     if faults:
         raise RunRefused(faults)
     run_dir = Path(out) if out is not None else (

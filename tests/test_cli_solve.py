@@ -115,6 +115,17 @@ def test_unknown_solver_is_one_line_listing_the_available_ids(files):
     assert "Traceback" not in result.output
 
 
+def test_an_instance_name_instead_of_a_file_gets_the_export_command(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    result = runner.invoke(app, ["solve", "twodisk-rest", "--solver", "barrier:newton"])
+    assert result.exit_code == 2
+    (line,) = result.output.strip().splitlines()
+    assert line.startswith("twodisk-rest: (file): cannot read")
+    assert line.endswith("gfobench instances export twodisk-rest -o twodisk-rest.json")
+    result = runner.invoke(app, ["solve", "no-such-grasp", "--solver", "barrier:newton"])
+    assert "instances export" not in result.output
+
+
 def test_solver_patterns_expand_in_the_order_given_as_in_run(files):
     """--solver takes run's spec language: a pattern's matches in registry order, the
     specs in the order given, each solver once."""

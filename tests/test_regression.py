@@ -239,6 +239,7 @@ def test_improvements_pass_unless_strict(steady_run, tmp_path):
     assert ok.exit_code == 0 and "1 improvement" in ok.output, ok.output
     strict = invoke("check", str(run), "--baseline", str(baseline), "--strict")
     assert strict.exit_code == 1, strict.output
+    assert strict.output.splitlines()[-1].startswith("FAIL: 1 verdicts moved against")
 
 
 def test_check_command_refuses_a_missing_folder(tmp_path):

@@ -94,12 +94,13 @@ def test_run_refuses_options_out_of_range(tmp_path, args, message):
     assert not (tmp_path / "r").exists()
 
 
-@pytest.mark.parametrize("args", [["-j", "{n}"], ["--dask", "local:{n}"]])
-def test_run_caps_workers_at_the_cpu_count_unless_forced(tmp_path, args):
+@pytest.mark.parametrize(("args", "option"), [(["-j", "{n}"], "-j:"),
+                                              (["--dask", "local:{n}"], "--dask local:{n}:")])
+def test_run_caps_workers_at_the_cpu_count_unless_forced(tmp_path, args, option):
     more = str((os.cpu_count() or 1) + 1)
     args = [a.format(n=more) for a in args]
     refused(invoke("run", "--suite", "smoke", *args, "--out", str(tmp_path / "r")),
-            f"{more} workers on", "--force-jobs")
+            f"{option.format(n=more)} {more} workers on", "--force-jobs")
 
 
 @pytest.mark.parametrize(("args", "message"), [

@@ -83,8 +83,9 @@ def check(
     fragile_count = int(fragile["fragile"].sum())
     if len(failing):
         count = len(failing.drop_duplicates(regression.KEY))
-        typer.echo(f"FAIL: {count} verdicts regressed against {baseline}"
-                   f"{' (strict)' if strict else ''}")
+        typer.echo(f"FAIL: {count} verdicts moved against {baseline} (strict: every move "
+                   "fails)" if strict else f"FAIL: {count} verdicts regressed against "
+                   f"{baseline}")
         raise typer.Exit(1)
     typer.echo(f"ok: {run_dir} holds every verdict of {baseline} ({total} verdicts, "
                f"{fragile_count} fragile; {summary})")

@@ -20,6 +20,9 @@ from gfobench.problems.fault_text import cannot_write
 
 from .common import help_text, refuse
 
+#: the rows of each table the terminal shows (the HTML page shows them all)
+LISTED = 20
+
 
 def _ratio_lines(ratios) -> list[str]:
     from ..regression import table_lines
@@ -127,8 +130,10 @@ def compare(
         echo("")
         echo(title)
         if len(table):
-            for line in table_lines(table):
+            for line in table_lines(table.head(LISTED)):
                 echo("  " + line)
+            if len(table) > LISTED:
+                echo(f"  … {len(table) - LISTED} more (--html DIR lists every row)")
     differs = c.environment[c.environment["differs"]]
     echo("")
     echo(f"environments: {len(differs)} of {len(c.environment)} fields differ")

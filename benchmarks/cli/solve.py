@@ -215,6 +215,17 @@ def _print_table(records: list[dict]) -> None:
         console.print(forces)
 
 
+def _known_instance(name: str) -> bool:
+    """Whether ``name`` names a built-in instance or a family member."""
+    from gfobench.problems import instances
+
+    try:
+        instances.build(name)
+    except (KeyError, ValueError):
+        return False
+    return True
+
+
 def _solvers(specs: str | None, faults: list[str]) -> list:
     """The solver instances ``--solver`` names — ids, patterns (``barrier:*``), options
     and grids, as ``run --solvers`` takes them — in the order given, each pattern's
@@ -285,6 +296,9 @@ def solve(
             grasp = io.load(path)
         except io.GraspFileError as error:
             faults.extend(error.faults)
+            if not path.exists() and _known_instance(str(path)):
+                faults[-1] += (f"; {path} is a built-in instance's name: write it first with "
+                               f"gfobench instances export {path} -o {path}.json")
             continue
         for instance in chosen:
             if not instance.supports(grasp):
@@ -304,6 +318,10 @@ def solve(
         writer.writeheader()
     records = []
     for instance in chosen:
+        if instance.compiled and sys.stderr.isatty():
+            # on a terminal only: stderr off a terminal holds the faults alone
+            typer.echo(f"warming up {instance.id} (its numba kernels compile on a source's "
+                       "first run: minutes; then loaded from the cache)", err=True)
         with quiet():
             warm_up(instance, settings, time_limit)
         for path, grasp in grasps:
