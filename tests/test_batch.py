@@ -7,6 +7,7 @@ import os
 import platform
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import oracle
@@ -16,6 +17,7 @@ from hypothesis import strategies as st
 
 from gfobench.problems import instances
 from gfobench.problems.check import SETTINGS_TOL, check
+from gfobench.problems.io import load
 from gfobench.solvers import get
 from gfobench.solvers.newton import batch_kernels
 from gfobench.solvers.newton.batch import (
@@ -158,7 +160,29 @@ def general(records, models, level):
     records.setflags(write=False)
     return batch_kernels.solve_all(records, models, 1e-2, SETTINGS_EPS[level], 10.0, 4, 200,
                                    10.0, GRID_STEPS, BOX_FLOOR,
-                                   max(1e-6, 10.0 * SETTINGS_TOL[level]), BORDER_GAP)
+                                   max(1e-6, 10.0 * SETTINGS_TOL[level]), BORDER_GAP, True)
+
+
+#: grasps whose force limits span 1e3 and more (tests/data/wide): the procedure ends
+#: undetermined or its Newton systems fail on some, and phase I decides
+WIDE = sorted((Path(__file__).parent / "data" / "wide").glob("*.json"))
+
+
+def test_the_batch_falls_back_to_phase_i_as_the_single_solver_does():
+    """Every verdict, force vector and step count is the single solver's, with the fallback
+    (phase I decides where the procedure ends undetermined) and without it."""
+    grasps = [load(path) for path in WIDE]
+    for options, spec in (({}, "barrier:newton"),
+                          ({"fallback": False}, "barrier:newton[fallback=false]")):
+        batch = solve_batch(grasps, **options)
+        for k, grasp in enumerate(grasps):
+            single = get(spec).solve(grasp)
+            assert batch.status[k] == single.status, (spec, grasp.name, single.info)
+            assert batch.iterations[k] == single.iterations
+            if single.status == "optimal":
+                assert np.array_equal(batch.forces[k, : grasp.size], single.forces)
+    assert "failed" in solve_batch(grasps, fallback=False).status
+    assert "failed" not in solve_batch(grasps).status
 
 
 def test_struct_of_arrays_input():

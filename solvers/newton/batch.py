@@ -6,11 +6,11 @@ grasp, :func:`gfobench.problems.grasp.record_layout`) and solved by one compiled
 (:func:`gfobench.solvers.newton.batch_kernels.solve_all`) that runs, per grasp, the whole
 procedure of a single ``barrier:newton`` solve: G, its reduction, the test w ∈ range(G),
 Newton on V_κ̄ and Proposition 2, and where that fails the Proposition-3 box test (Δk
-grid, phase I on the box) and the κ reductions — no grasp returns to Python, so every
-answer is the single solve's. Two structures first go through a lane kernel laid out for
-SIMD (two hard contacts, :mod:`.lane_kernels`; n ≥ 3 hard contacts,
-:mod:`.hard_lane_kernels`), which leaves to that loop every grasp it does not decide
-(:func:`kernel_for`). One core, no threads.
+grid, phase I on the box), the κ reductions and the fallback to phase I — no grasp
+returns to Python, so every answer is the single solve's. Two structures first go
+through a lane kernel laid out for SIMD (two hard contacts, :mod:`.lane_kernels`; n ≥ 3
+hard contacts, :mod:`.hard_lane_kernels`), which leaves to that loop every grasp it does
+not decide (:func:`kernel_for`). One core, no threads.
 
 :func:`solve_arrays` takes the struct of arrays directly (the fast entry point);
 :func:`solve_batch` takes :class:`~gfobench.problems.Grasp` objects and stacks them. The
@@ -180,7 +180,7 @@ def _run(kernel, data: list[np.ndarray], models: np.ndarray, settings: str,
     codes, forces, V, steps = kernel(
         *[_read_only(a, float) for a in data], _read_only(models, np.int64), solver.kappa_rel,
         SETTINGS_EPS[settings], solver.m, solver.max_reductions, solver.max_iterations,
-        solver.safety, GRID_STEPS, BOX_FLOOR, threshold, BORDER_GAP)
+        solver.safety, GRID_STEPS, BOX_FLOOR, threshold, BORDER_GAP, solver.fallback)
     return BatchResult(status=STATUSES[_status_index(codes)], forces=forces, objective=V,
                        iterations=steps)
 

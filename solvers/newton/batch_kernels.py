@@ -7,8 +7,9 @@ returns to Python.
 The procedure is the one :class:`gfobench.solvers.newton.solver.BarrierNewton` runs (its
 module docstring states it) through the same kernels (:func:`.kernels.minimize_from`,
 :func:`.kernels.kappa_sensitivity`, :func:`.phase1_kernels.phase1`), in the same order
-with the same constants, so every verdict and force vector is the single solver's; only
-the certificate of an ``infeasible`` verdict is not formed (a batch reports statuses).
+with the same constants, its fallback to phase I included (:func:`phase1_verdict`), so
+every verdict and force vector is the single solver's; only the certificate of an
+``infeasible`` verdict is not formed (a batch reports statuses).
 """
 
 import numpy as np
@@ -23,6 +24,9 @@ from . import kernels, phase1_kernels
 UNDETERMINED = 12
 #: a grasp's code before it is decided (by a lane kernel, else by :func:`finish`)
 UNDECIDED = -1
+#: the codes after which the procedure takes phase I's verdict (option ``fallback``: the
+#: single solver's :data:`gfobench.solvers.newton.solver.FALLBACK_REASONS`)
+FALLBACK_CODES = (kernels.SINGULAR, kernels.LINE_SEARCH, kernels.ITERATION_LIMIT, UNDETERMINED)
 
 
 @njit
@@ -112,10 +116,37 @@ def procedure(t, kappa, steps, geo, GrT, wr, eps, m_factor, max_reductions, max_
 
 
 @njit
+def phase1_verdict(record, models, eps, max_iter, gap_tol, t):
+    """``barrier:newton-phase1``'s procedure from its own start, as the single solver's
+    fallback runs it (``BarrierNewton._phase1``): phase I's margin problem, then argmin V_0
+    from its interior point (t (m,) out, the forces; gap_tol [N] phase I's borderline
+    gap). Returns (code, V, steps): OPTIMAL, INFEASIBLE (a zero contact force on the whole
+    equilibrium set too, as the single solver's), or phase I's or Newton's failure."""
+    geo, GrT, wr, _, _, _, D = kernels.solver_problem(record, models)
+    start, zero = kernels.start_point(geo, GrT, wr)
+    if zero >= 0:
+        return kernels.INFEASIBLE, np.nan, 0
+    no_box = (np.empty(0, dtype=np.int64), np.empty(0, dtype=np.int64), np.empty(0),
+              np.empty(0))
+    status, _, _, steps, _ = phase1_kernels.phase1(start, geo, GrT, wr, max_iter, gap_tol,
+                                                   no_box, 0.0)
+    if status != kernels.FEASIBLE:
+        return status, np.nan, steps
+    status, V, k, worst = kernels.minimize_from(start, 0.0, eps, max_iter, geo, GrT, wr)
+    steps += k
+    if status != kernels.CONVERGED or not worst < 0.0:
+        return (status if status != kernels.CONVERGED else kernels.NOT_IN_OMEGA), np.nan, steps
+    kernels.rescale(start, D, False)
+    t[:] = start
+    return kernels.OPTIMAL, V, steps
+
+
+@njit
 def solve_one(record, models, kappa_rel, eps, m_factor, max_reductions, max_iter, safety,
-              grid_steps, box_floor, threshold_rel, gap_rel, t, u, scr, work):
+              grid_steps, box_floor, threshold_rel, gap_rel, fallback, t, u, scr, work):
     """One grasp of :func:`solve_all` (its record (13 n + 9,); t (m,) out, the forces or
-    NaN; u (6,), scr, work the shared scratch). Returns (code, V, steps)."""
+    NaN; u (6,), scr, work the shared scratch; ``fallback``: phase I's verdict where the
+    procedure ends with a code of :data:`FALLBACK_CODES`). Returns (code, V, steps)."""
     n = models.shape[0]
     positions, normals, mu, fmin, fmax, weights, torsion, reference_point, wrench = \
         kernels.grasp_fields(record, n)
@@ -131,6 +162,13 @@ def solve_one(record, models, kappa_rel, eps, m_factor, max_reductions, max_iter
                                max_iter, safety, grid_steps, box_floor * scale,
                                threshold_rel * scale, gap_rel * scale)
         kernels.rescale(t, D, False)
+    if fallback:
+        for failure in FALLBACK_CODES:
+            if code == failure:
+                code, V, k = phase1_verdict(record, models, eps, max_iter,
+                                            gap_rel * np.max(fmax), t)
+                s += k
+                break
     if code != kernels.OPTIMAL:
         t[:] = np.nan
         V = np.nan
@@ -139,7 +177,7 @@ def solve_one(record, models, kappa_rel, eps, m_factor, max_reductions, max_iter
 
 @njit
 def solve_all(records, models, kappa_rel, eps, m_factor, max_reductions, max_iter, safety,
-              grid_steps, box_floor, threshold_rel, gap_rel):
+              grid_steps, box_floor, threshold_rel, gap_rel, fallback):
     """``barrier:newton`` on N grasps with the same contact models, every one through
     :func:`finish`: the fast path with one workspace, then :func:`procedure` where
     Proposition 2 fails at κ̄.
@@ -149,7 +187,9 @@ def solve_all(records, models, kappa_rel, eps, m_factor, max_reductions, max_ite
     records : (N, 13 n + 9) the grasps' records (the layout of
         :func:`gfobench.problems.grasp.record_layout`, SI units);  models : (n,);
     kappa_rel … safety : BarrierNewton's options;  grid_steps, box_floor, threshold_rel,
-    gap_rel : the box test's constants, the last three relative to each grasp's max fmax.
+    gap_rel : the box test's constants, the last three relative to each grasp's max fmax;
+    fallback : BarrierNewton's option (phase I's verdict after a code of
+    :data:`FALLBACK_CODES`).
 
     Returns
     -------
@@ -164,13 +204,15 @@ def solve_all(records, models, kappa_rel, eps, m_factor, max_reductions, max_ite
     values = np.empty(N)
     steps = np.empty(N, dtype=np.int64)
     finish(records, models, kappa_rel, eps, m_factor, max_reductions, max_iter, safety,
-           grid_steps, box_floor, threshold_rel, gap_rel, codes, forces, values, steps)
+           grid_steps, box_floor, threshold_rel, gap_rel, fallback, codes, forces, values,
+           steps)
     return codes, forces, values, steps
 
 
 @njit
 def finish(records, models, kappa_rel, eps, m_factor, max_reductions, max_iter, safety,
-           grid_steps, box_floor, threshold_rel, gap_rel, codes, forces, values, steps):
+           grid_steps, box_floor, threshold_rel, gap_rel, fallback, codes, forces, values,
+           steps):
     """The grasps not yet decided (codes[k] == :data:`UNDECIDED`) through :func:`solve_one`,
     their rows of codes, forces, values and steps overwritten (arguments as in
     :func:`solve_all`)."""
@@ -181,8 +223,8 @@ def finish(records, models, kappa_rel, eps, m_factor, max_reductions, max_iter, 
         if codes[k] == UNDECIDED:
             codes[k], values[k], steps[k] = solve_one(
                 records[k], models, kappa_rel, eps, m_factor, max_reductions, max_iter,
-                safety, grid_steps, box_floor, threshold_rel, gap_rel, forces[k], u, scr,
-                work)
+                safety, grid_steps, box_floor, threshold_rel, gap_rel, fallback, forces[k],
+                u, scr, work)
 
 
 @njit

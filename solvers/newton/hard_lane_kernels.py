@@ -484,7 +484,7 @@ def hard_lanes(records, n, kappa_rel, codes, forces, values, steps):
 
 @njit
 def solve_hard(records, models, kappa_rel, eps, m_factor, max_reductions, max_iter, safety,
-               grid_steps, box_floor, threshold_rel, gap_rel):
+               grid_steps, box_floor, threshold_rel, gap_rel, fallback):
     """:func:`.batch_kernels.solve_all` for n ≥ 3 hard contacts: :func:`hard_lanes`, then
     the general loop on the lanes it left (same arguments and returns)."""
     N = records.shape[0]
@@ -495,6 +495,6 @@ def solve_hard(records, models, kappa_rel, eps, m_factor, max_reductions, max_it
     steps = np.empty(N, dtype=np.int64)
     hard_lanes(records, n, kappa_rel, codes, forces, values, steps)
     batch_kernels.finish(records, models, kappa_rel, eps, m_factor, max_reductions, max_iter,
-                         safety, grid_steps, box_floor, threshold_rel, gap_rel, codes,
-                         forces, values, steps)
+                         safety, grid_steps, box_floor, threshold_rel, gap_rel, fallback,
+                         codes, forces, values, steps)
     return codes, forces, values, steps
