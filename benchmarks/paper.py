@@ -432,10 +432,16 @@ def _erratum_evidence(
             return ""
         false_infeasible = int((feasible["status"] == "infeasible").sum())
         undetermined = int((infeasible["status"] == "failed").sum())
+        from gfobench.solvers.newton.solver import FALLBACK_NOTE
+
+        # the procedure ended without a verdict and phase I gave one (the rows' message)
+        fallback = int((mine["message"].fillna("").astype(str).str.startswith(FALLBACK_NOTE)
+                        & mine["status"].isin(["optimal", "infeasible"])).sum())
         return (
             f"{PAPER_SOLVER}: {false_infeasible} false 'infeasible' of {len(feasible)} "
             f"feasible solves; {undetermined} of {len(infeasible)} infeasible solves "
-            "left undetermined"
+            "left undetermined" + (f"; {fallback} decided by its fallback to phase I"
+                                   if fallback else "")
         )
     if number == 7:
         grasp = instances.build("twodisk-rest")

@@ -199,6 +199,19 @@ def test_the_paper_numbers_are_compared_with_every_quantity(synthetic):
     assert "within 50 ms" in set(claims["matches"])
 
 
+def test_erratum_4_counts_the_verdicts_of_the_fallback_to_phase_i():
+    rows = pd.DataFrame({"solver": ["barrier:newton"] * 4, "warm": [False] * 4,
+                         "label": ["feasible", "infeasible", "infeasible", "infeasible"],
+                         "status": ["optimal", "infeasible", "infeasible", "failed"],
+                         "message": [None, None, "phase I's verdict after V_κ at κ = 1e-06 N: "
+                                     "undetermined", "phase I's verdict after V_κ at κ = "
+                                     "1e-06 N: undetermined"]})
+    empty = pd.DataFrame()
+    text = paper._erratum_evidence(4, empty, empty, empty, rows)
+    assert text == ("barrier:newton: 0 false 'infeasible' of 1 feasible solves; 1 of 3 "
+                    "infeasible solves left undetermined; 1 decided by its fallback to phase I")
+
+
 def test_tracking_errors_and_update_times(synthetic):
     tracking = plain(store.load_run(synthetic).tracking)
     errors = paper.tracking_errors(tracking)

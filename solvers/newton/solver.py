@@ -115,6 +115,8 @@ FAILURES = {
 #: κ reduced ``max_reductions`` times without a verdict (``undetermined``: a grasp within
 #: 1e-6 max fmax of the boundary, which Proposition 3 cannot prove infeasible)
 UNDETERMINED = "undetermined"
+#: how the note of a verdict the fallback gave begins (``info["fallback"]``, the message)
+FALLBACK_NOTE = "phase I's verdict"
 FALLBACK_REASONS = (FAILURES[kernels.SINGULAR], FAILURES[kernels.LINE_SEARCH],
                     FAILURES[kernels.ITERATION_LIMIT], UNDETERMINED)
 _NO_WARM = np.empty(0)
@@ -282,7 +284,7 @@ class BarrierNewton(Solver):
             return failed
         result = self._phase1(grasp, settings, None, time_limit, start)
         result.iterations = (result.iterations or 0) + (failed.iterations or 0)
-        note = (f"phase I's verdict after V_κ at κ = {failed.info['kappa']:.3g} N: "
+        note = (f"{FALLBACK_NOTE} after V_κ at κ = {failed.info['kappa']:.3g} N: "
                 f"{failed.info['reason']}")
         result.info |= {"fallback": note, "message": note}
         return result
