@@ -150,6 +150,12 @@ def run_instances(user_files: list[dict] | None) -> tuple[dict[str, Grasp], list
     or changed since the run (its instance's name or content hash differs)."""
     entries = user_files or []
     loaded, faults = load_files([entry["file"] for entry in entries])
+    gone = {entry["file"] for entry in entries
+            if not os.path.isabs(entry["file"]) and not os.path.exists(entry["file"])}
+    # a path the run was given relative to the folder it ran in
+    faults = [fault + "; the run was given this path relative to the folder it ran in: "
+              "run the command from there" if fault.split(": ", 1)[0] in gone else fault
+              for fault in faults]
     by_file = {user.file: user for user in loaded}
     grasps = {}
     for entry in entries:

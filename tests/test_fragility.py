@@ -158,6 +158,8 @@ def test_a_baseline_refuses_a_user_file_gone_or_changed(user_run, tmp_path, monk
     monkeypatch.chdir(tmp_path)  # the run's grips/grip.json is not here
     refused_in_one_line(invoke("baseline", str(root / "run"), "-o", "gone"),
                         "grips/grip.json: (file): cannot read")
+    refused_in_one_line(invoke("baseline", str(root / "run"), "-o", "gone"),
+                        "relative to the folder it ran in: run the command from there")
     assert not (tmp_path / "gone").exists()
     (tmp_path / "grips").mkdir()
     document = json.loads((root / "grips" / "grip.json").read_text())
