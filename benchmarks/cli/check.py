@@ -83,9 +83,9 @@ def check(
     fragile_count = int(fragile["fragile"].sum())
     if len(failing):
         count = len(failing.drop_duplicates(regression.KEY))
-        typer.echo(f"FAIL: {count} verdicts moved against {baseline} (strict: every move "
-                   "fails)" if strict else f"FAIL: {count} verdicts regressed against "
-                   f"{baseline}")
+        what = "moved" if strict else "regressed"
+        typer.echo(f"FAIL: {count} verdicts {what} against {baseline}"
+                   f"{' (strict: every move fails)' if strict else ''}")
         raise typer.Exit(1)
     typer.echo(f"ok: {run_dir} holds every verdict of {baseline} ({total} verdicts, "
                f"{fragile_count} fragile; {summary})")

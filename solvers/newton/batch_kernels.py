@@ -24,8 +24,8 @@ from . import kernels, phase1_kernels
 UNDETERMINED = 12
 #: a grasp's code before it is decided (by a lane kernel, else by :func:`finish`)
 UNDECIDED = -1
-#: the codes after which the procedure takes phase I's verdict (option ``fallback``: the
-#: single solver's :data:`gfobench.solvers.newton.solver.FALLBACK_REASONS`)
+#: the codes after which the procedure takes phase I's verdict (option ``fallback``; the
+#: single solver's :data:`gfobench.solvers.newton.solver.FALLBACK_REASONS` are their reasons)
 FALLBACK_CODES = (kernels.SINGULAR, kernels.LINE_SEARCH, kernels.ITERATION_LIMIT, UNDETERMINED)
 
 

@@ -90,7 +90,7 @@ from gfobench.problems.cost import KAPPA_REL
 from .. import common
 from ..base import Backend, Result, Settings, Solver
 from ..options import Option
-from . import kernels, phase1_kernels, twocontact_kernels
+from . import batch_kernels, kernels, phase1_kernels, twocontact_kernels
 
 #: the stopping rule λ² ≤ 2·eps·V of each accuracy level
 SETTINGS_EPS = {"low": 1e-6, "default": 1e-10, "high": 1e-14}
@@ -100,6 +100,8 @@ GRID_STEPS = 8
 SAFETY = 10.0
 #: phase I: the duality gap below which s* ≈ 0 is left undecided, relative to max fmax
 BORDER_GAP = 1e-10
+#: κ reduced ``max_reductions`` times without a verdict (the procedure's reason)
+UNDETERMINED = "undetermined"
 #: what a failed kernel status means
 FAILURES = {
     kernels.ZERO_FORCE: "a contact force is zero on the whole equilibrium set (the kink of ‖p‖)",
@@ -107,18 +109,18 @@ FAILURES = {
     kernels.SINGULAR: "singular Newton system",
     kernels.LINE_SEARCH: "line search failed",
     kernels.ITERATION_LIMIT: "iteration limit",
+    batch_kernels.UNDETERMINED: UNDETERMINED,
 }
 #: the procedure's ends without a verdict after which ``barrier:newton`` takes phase I's
 #: answer (option ``fallback``): a Newton system of V_κ that gives no descent direction or
 #: no decrease (grasps whose force limits span 1e3 and more, where the violated pieces'
 #: curvature 3/κ⁴ beside the rest is beyond double precision), the iteration limit, and
 #: κ reduced ``max_reductions`` times without a verdict (``undetermined``: a grasp within
-#: 1e-6 max fmax of the boundary, which Proposition 3 cannot prove infeasible)
-UNDETERMINED = "undetermined"
+#: 1e-6 max fmax of the boundary, which Proposition 3 cannot prove infeasible): the
+#: reasons of :data:`.batch_kernels.FALLBACK_CODES`, on which the batch falls back too
+FALLBACK_REASONS = tuple(FAILURES[code] for code in batch_kernels.FALLBACK_CODES)
 #: how the note of a verdict the fallback gave begins (``info["fallback"]``, the message)
 FALLBACK_NOTE = "phase I's verdict"
-FALLBACK_REASONS = (FAILURES[kernels.SINGULAR], FAILURES[kernels.LINE_SEARCH],
-                    FAILURES[kernels.ITERATION_LIMIT], UNDETERMINED)
 _NO_WARM = np.empty(0)
 #: the facts of the method's own backend: the numba kernels, held to agreement; the
 #: accuracy levels map onto :data:`SETTINGS_EPS` here
